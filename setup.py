@@ -7,7 +7,7 @@ data files put the ament resource marker, package.xml and the shipped configurat
 
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 PACKAGE = "grid_tuning"
 
@@ -24,8 +24,13 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.toml") + glob("config/*.yaml")),
     ],
+    # The compiled DAE residual (power_sim/kernel.py). optional: without a C compiler the
+    # install still succeeds and power_sim uses its numpy reference path.
+    ext_modules=[Extension("power_sim._rhs_kernel", ["power_sim/_rhs_kernel.c"],
+                           extra_compile_args=["-O2", "-std=c99", "-Wall", "-Wextra"],
+                           optional=True)],
     install_requires=[],  # pinned in requirements.txt / constraints.txt, installed by make setup
-    zip_safe=True,
+    zip_safe=False,
     entry_points={
         "console_scripts": [
             "gridtune = grid_tuning.cli:main",

@@ -32,17 +32,21 @@ def screening_specs(runs: int):
             for i, row in enumerate(rows)]
 
 
-def in_process(specs, t_final: float, dt: float):
+def in_process(specs, t_final: float, dt: float, repeat: int = 3):
+    """The baseline: sampling and one simulate_batch call, best of ``repeat``."""
     import power_sim
 
     case = power_sim.load_case("ieee14")
     model = power_sim.LoadModel()
     n = int(round(t_final / dt))
-    start = time.perf_counter()
-    trajectories = [model.sample(case, s.seed, n, dt) for s in specs]
-    batch = power_sim.simulate_batch(case, [s.parameters for s in specs], trajectories,
-                                     dt=dt, t_final=t_final)
-    return time.perf_counter() - start, np.asarray(batch.objective)
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        trajectories = [model.sample(case, s.seed, n, dt) for s in specs]
+        batch = power_sim.simulate_batch(case, [s.parameters for s in specs], trajectories,
+                                         dt=dt, t_final=t_final)
+        times.append(time.perf_counter() - start)
+    return min(times), np.asarray(batch.objective)
 
 
 def distributed(specs, workers: int, t_final: float, dt: float):

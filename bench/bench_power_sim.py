@@ -3,13 +3,18 @@ and the same 128 runs one at a time (``make bench`` or ``python bench/bench_powe
 
 Scenarios: the 2^7 factorial of the paper's Table I (KA8, KA6, KA3, KA2, KA1 at 25/500,
 R2, R1 at 0.02/0.1), seeds 0..127, lambda = 0.5 %, m_max = 0.2 %/s, dt = 0.2 s, 30 s.
+Two columns: the compiled residual (power_sim/_rhs_kernel.c, the default) and, as the
+baseline, the numpy reference path of the same code (POWER_SIM_KERNEL=numpy, run in a
+child process).
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import json
 import os
+import subprocess
 import sys
 import time
 
@@ -30,28 +35,25 @@ def screening_design() -> list[dict[str, float]]:
     return out
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--batch", type=int, default=128)
-    ap.add_argument("--repeat", type=int, default=3, help="timing repeats (best is reported)")
-    args = ap.parse_args(argv)
+def measure(batch_size: int, repeat: int) -> dict:
+    """Every figure of the benchmark for the residual backend of this process."""
     case = ps.load_case("ieee14")
     dt, tf = 0.2, 30.0
     n = int(round(tf / dt))
     lm = ps.LoadModel(penetration=0.005, slope_max=0.002)
-    design = (screening_design() * (args.batch // 128 + 1))[: args.batch]
-    trajs = [lm.sample(case, s, n, dt) for s in range(args.batch)]
+    design = (screening_design() * (batch_size // 128 + 1))[:batch_size]
+    trajs = [lm.sample(case, s, n, dt) for s in range(batch_size)]
     ps.simulate(case, design[0], trajs[0], dt=dt, t_final=tf)  # warm-up (model, caches)
 
     def best(fn):
         times = []
-        for _ in range(args.repeat):
+        for _ in range(repeat):
             t0 = time.perf_counter()
             out = fn()
             times.append(time.perf_counter() - t0)
         return min(times), out
 
-    t_one, _ = best(lambda: ps.simulate(case, None, trajs[0], dt=dt, t_final=tf))
+    t_one, one = best(lambda: ps.simulate(case, None, trajs[0], dt=dt, t_final=tf))
 
     def stepper_run():  # the plant node's use: one Stepper fed the trajectory row by row
         st = ps.Stepper(case, None, dt=dt)
@@ -66,25 +68,73 @@ def main(argv=None) -> int:
                                                                          strict=True)]
     t_loop = time.perf_counter() - t0
     same = all(np.array_equal(batch[i].vt, loop[i].vt) and batch.objective[i] == loop[i].objective
-               for i in range(args.batch))
-    B = args.batch
-    print(f"power_sim benchmark: IEEE 14, dt = {dt} s, t_final = {tf} s, {n} steps, "
-          f"{os.cpu_count()} CPUs, numpy {np.__version__}")
-    print(f"  one scenario              : {t_one * 1e3:8.1f} ms   "
-          f"({tf / t_one:8.0f} simulated s per wall s)")
-    print(f"  one scenario, Stepper loop: {t_step * 1e3:8.1f} ms   "
-          f"({t_step / n * 1e3:8.3f} ms per step)")
-    print(f"  batch of {B:<4d} (one call)  : {t_batch:8.3f} s    "
-          f"({B / t_batch:8.1f} scenarios/s, {B * tf / t_batch:8.0f} simulated s per wall s)")
-    print(f"  {B} one at a time (loop)  : {t_loop:8.3f} s    "
-          f"({B / t_loop:8.1f} scenarios/s, {B * tf / t_loop:8.0f} simulated s per wall s)")
-    print(f"  batch speed-up over loop  : {t_loop / t_batch:8.1f} x")
-    print(f"  batch == one-by-one       : {'bitwise' if same else 'NO'}")
+               for i in range(batch_size))
     its = batch.iterations / n
-    print(f"  Newton iterations per step: mean {its.mean():.2f}, max {its.max():.2f}")
-    print(f"  objective over the design : mean {batch.objective.mean():.5f}, "
-          f"min {batch.objective.min():.5f}, max {batch.objective.max():.5f}")
-    return 0 if same else 1
+    return {"backend": ps.kernel.BACKEND, "n_steps": n, "dt": dt, "t_final": tf,
+            "batch": batch_size, "t_one": t_one, "t_step": t_step, "t_batch": t_batch,
+            "t_loop": t_loop, "same": same, "its_mean": float(its.mean()),
+            "its_max": float(its.max()), "objective_one": float(one.objective),
+            "objectives": batch.objective.tolist()}
+
+
+def reference(args) -> dict | None:
+    """The same figures from the numpy reference path, in a child process (the backend is
+    chosen at import: POWER_SIM_KERNEL=numpy)."""
+    env = {**os.environ, "POWER_SIM_KERNEL": "numpy"}
+    out = subprocess.run([sys.executable, os.path.abspath(__file__), "--json", "--batch",
+                          str(args.batch), "--repeat", str(args.repeat)], env=env,
+                         capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        print(f"  (numpy reference run failed: {out.stderr.strip()[-300:]})")
+        return None
+    return json.loads(out.stdout)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--batch", type=int, default=128)
+    ap.add_argument("--repeat", type=int, default=5, help="timing repeats (best is reported)")
+    ap.add_argument("--json", action="store_true", help="print the figures as JSON only")
+    ap.add_argument("--no-reference", action="store_true",
+                    help="skip the numpy reference path's column")
+    args = ap.parse_args(argv)
+    fig = measure(args.batch, args.repeat)
+    if args.json:
+        print(json.dumps(fig))
+        return 0 if fig["same"] else 1
+    ref = None if (args.no_reference or fig["backend"] == "numpy") else reference(args)
+    B, n, tf = fig["batch"], fig["n_steps"], fig["t_final"]
+    print(f"power_sim benchmark: IEEE 14, dt = {fig['dt']} s, t_final = {tf} s, {n} steps, "
+          f"{os.cpu_count()} CPUs, numpy {np.__version__}; best of {args.repeat}")
+    cols = [fig] + ([ref] if ref else [])
+    head = "".join(f"{c['backend'] + ' residual':>22s}" for c in cols)
+    print(f"  {'':34s}{head}")
+
+    def row(label, fmt):
+        print(f"  {label:34s}" + "".join(f"{fmt(c):>22s}" for c in cols))
+
+    row("one scenario", lambda c: f"{c['t_one'] * 1e3:.1f} ms")
+    row("  simulated s per wall s", lambda c: f"{tf / c['t_one']:.0f}")
+    row("one scenario, Stepper loop", lambda c: f"{c['t_step'] * 1e3:.1f} ms")
+    row("  per step", lambda c: f"{c['t_step'] / n * 1e3:.3f} ms")
+    row(f"batch of {B} (one call)", lambda c: f"{c['t_batch']:.3f} s")
+    row("  scenarios per s", lambda c: f"{B / c['t_batch']:.1f}")
+    row("  simulated s per wall s", lambda c: f"{B * tf / c['t_batch']:.0f}")
+    row(f"{B} one at a time (loop)", lambda c: f"{c['t_loop']:.3f} s")
+    row("  scenarios per s", lambda c: f"{B / c['t_loop']:.1f}")
+    row("batch speed-up over loop", lambda c: f"{c['t_loop'] / c['t_batch']:.1f} x")
+    row("batch == one-by-one", lambda c: "bitwise" if c["same"] else "NO")
+    row("Newton iterations per step", lambda c: f"{c['its_mean']:.2f} (max {c['its_max']:.2f})")
+    obj = np.array(fig["objectives"])
+    print(f"  objective over the design: mean {obj.mean():.5f}, min {obj.min():.5f}, "
+          f"max {obj.max():.5f} (pu s; seeds 0..{B - 1})")
+    if ref:
+        diff = np.max(np.abs(obj - np.array(ref["objectives"])) / obj)
+        print(f"  c vs numpy: one scenario {ref['t_one'] / fig['t_one']:.2f}x faster; largest "
+              f"relative objective difference over the design {diff:.1e}")
+    print(f"  targets: one scenario < 20 ms ({'met' if fig['t_one'] < 0.02 else 'MISSED'}), "
+          f"128-run batch < 1 s ({'met' if fig['t_batch'] < 1.0 else 'MISSED'})")
+    return 0 if fig["same"] and (ref is None or ref["same"]) else 1
 
 
 if __name__ == "__main__":

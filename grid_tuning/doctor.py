@@ -3,6 +3,8 @@
 Checks, in order, and stops at the first failure with the reason (exit 1):
 the ROS distribution and RMW, that ``grid_tuning_msgs`` imports, and that two processes
 exchange a ``grid_tuning_msgs`` message over DDS with discovery restricted to this host.
+It also reports which residual power_sim uses (its compiled kernel or the numpy path,
+about half the speed; not a failure).
 """
 
 from __future__ import annotations
@@ -30,6 +32,14 @@ def run_doctor(*, timeout: float = 20.0, domain_id: int | None = None) -> int:
         print(f"grid_tuning_msgs:  FAILED to import ({exc}); run `make setup`")
         return 1
     print(f"grid_tuning_msgs:  imports ({os.path.dirname(grid_tuning_msgs.msg.__file__)})")
+    from power_sim import kernel
+
+    if kernel.BACKEND == "c":
+        print("power_sim residual: compiled kernel (power_sim/_rhs_kernel.c)")
+    else:
+        why = kernel.IMPORT_ERROR or "POWER_SIM_KERNEL=numpy"
+        print(f"power_sim residual: numpy reference path ({why}); `make setup` builds the "
+              f"compiled kernel, about twice as fast for one scenario")
 
     from grid_tuning.probe import exchange
 

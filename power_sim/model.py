@@ -52,6 +52,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import kernel as _kernel
 from .case import Case
 from .errors import InitialisationError
 from .powerflow import build_ybus, solve_power_flow
@@ -95,8 +96,11 @@ class Equilibrium:
 class DaeModel:
     """Constant arrays, index maps, residual and Jacobian of the DAE for one case."""
 
-    def __init__(self, case: Case):
+    def __init__(self, case: Case, backend: str | None = None):
+        """``backend``: "c" or "numpy" for the residual (:mod:`power_sim.kernel`); None
+        takes :data:`power_sim.kernel.BACKEND`."""
         self.case = case
+        self.backend = _kernel.resolve(backend)
         ma = case.machine_arrays()
         self.ma = ma
         M = len(case.machines)
@@ -203,6 +207,7 @@ class DaeModel:
         self.Wn = np.concatenate([self.W[:2 * N], Wq, Wl], axis=0)
         if hasattr(self, "_rhs_gather"):
             self._set_rc()
+        self._kernel = _kernel.prepare(self)  # the compiled residual (None: numpy serves)
         self._build_jacobian_pattern()
 
     def _build_rhs_constants(self) -> None:
@@ -475,24 +480,32 @@ class DaeModel:
 
     def rhs_coefficients(self, sp: ScenarioParams, status):
         """Per-scenario constants of :meth:`rhs_fast` for the parameters ``sp`` and the
-        limiter status (a clamped VR row is VR = VRmax or VRmin: gain 0, offset the limit)."""
+        limiter status (a clamped VR row is VR = VRmax or VRmin: gain 0, offset the limit),
+        in the form the residual's backend reads (:mod:`power_sim.kernel`)."""
         ka, lim0 = sp.KA, None
         if status is not None:
             clamped = status != 0
             ka = np.where(clamped, 0.0, ka)
             lim0 = np.where(clamped, np.where(status > 0, self.VRmax, self.VRmin), 0.0)
         k2 = sp.Rinv * self.T2_2H if self._has_T2 else None
-        return tuple(None if a is None else a[:, None, :]
-                     for a in (sp.Pmc, ka, sp.VREF, lim0, sp.Rinv, k2, sp.Pm0))
+        coef = (sp.Pmc, ka, sp.VREF, lim0, sp.Rinv, k2, sp.Pm0)
+        if self._kernel is not None:
+            return _kernel.coefficients(*coef)
+        return tuple(None if a is None else a[:, None, :] for a in coef)
 
     def rhs_fast(self, z, coef, pq4):
         """f(z) with the constants of :meth:`rhs_coefficients` and the demand of
-        :meth:`load_terms`; written for few numpy calls (at B = 1 their overhead is the
+        :meth:`load_terms`.
+
+        The compiled kernel (:mod:`power_sim.kernel`) computes it when built; otherwise
+        this numpy path, written for few numpy calls (at B = 1 their overhead is the
         cost): one gather of the inputs, and three stacked matmuls (stator currents, the
         machine rows as a linear map of the features (x, omega - 1, E'd Id, E'q Iq, Id, Iq,
         Vt, u1, KA (VREF - VC - Vf), (omega - 1)/R, Pmc), the network). Arrays are
         (B, 1, k) so that the matmuls stack over the scenarios; every operation is
-        row-wise, so a scenario's result does not depend on the batch."""
+        row-wise, so a scenario's result does not depend on the batch (in either backend)."""
+        if self._kernel is not None:
+            return _kernel.rhs(self._kernel, z, coef, pq4, self.n)
         z3 = z[:, None, :]
         fm, Q4, g = self._machine_rows(z3, coef)
         M, nx, nl, Wn, v2min = self._rc_net
@@ -507,6 +520,8 @@ class DaeModel:
 
     def rhs_machines(self, z, coef):
         """The machine rows (the first ``n_x``) of :meth:`rhs_fast`, bit for bit."""
+        if self._kernel is not None:
+            return _kernel.rhs(self._kernel, z, coef, None, self.n_x)
         return self._machine_rows(z[:, None, :], coef)[0][:, 0]
 
     def _machine_rows(self, z3, coef):

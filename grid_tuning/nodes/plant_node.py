@@ -179,14 +179,14 @@ class PlantNode(Node):
             goal_handle.abort()
             return RunEpisode.Result(success=False, message="another episode is running")
         if goal.parameter_names:
-            results = self.set_parameters([
+            # atomically: all of the run's values or none, one validation and one log line
+            # (rclpy's logger inspects the caller's source, about a millisecond a line)
+            result = self.set_parameters_atomically([
                 Parameter(n, Parameter.Type.DOUBLE, float(v))
                 for n, v in zip(goal.parameter_names, goal.parameter_values, strict=True)])
-            refused = [f"{n}: {r.reason}" for n, r in zip(goal.parameter_names, results,
-                                                           strict=True) if not r.successful]
-            if refused:
+            if not result.successful:
                 goal_handle.abort()
-                return RunEpisode.Result(success=False, message="; ".join(refused))
+                return RunEpisode.Result(success=False, message=result.reason)
         dt = float(self.get_parameter("dt").value)
         t_final = float(self.get_parameter("t_final").value)
         n_steps = int(round(t_final / dt))
@@ -196,7 +196,7 @@ class PlantNode(Node):
                           t_final=t_final, goal_handle=goal_handle,
                           future=self._make_future(), parameters=parameters)
         self._episode = episode
-        self._record_and_publish(episode)
+        self._record_and_publish(episode, self._stepper.state)
         self._request_samples(episode)
         period = float(self.get_parameter("step_period").value)
         if period > 0.0:
@@ -252,40 +252,42 @@ class PlantNode(Node):
         while budget and episode.next_step in episode.samples:
             budget -= 1
             try:
-                self._stepper.step(*episode.samples.pop(episode.next_step))
+                now = self._stepper.step(*episode.samples.pop(episode.next_step))
             except Exception as exc:  # power_sim.ConvergenceError and bad data alike
                 self._finish(episode, success=False,
                              message=f"step {episode.next_step} failed: {exc}")
                 return
             episode.next_step += 1
             episode.last_progress = time.monotonic()
-            self._record_and_publish(episode)
+            self._record_and_publish(episode, now)
             if episode.next_step > episode.n_steps:
                 self._finish(episode, success=True, message="")
                 return
         if self._pacing_timer is None and episode.next_step in episode.samples:
             self._schedule_advance()
 
-    def _record_and_publish(self, episode: Episode):
+    def _record_and_publish(self, episode: Episode, now):
+        """Publish the state ``now`` (a power_sim.StepState) after the step just taken, and
+        keep what the objective needs."""
         PlantState, _, _, Clock = self._msgs
-        stepper = self._stepper
         step = episode.next_step - 1
         sim_time = step * episode.dt
         stamp = common.sim_stamp(sim_time)
         names = list(self._specs)
-        values = stepper.params
-        state = PlantState(
+        values = self._stepper.params
+        msg = PlantState(
             run_id=episode.run_id, step=step, sim_time=sim_time,
-            bus_ids=self._bus_ids, vm=stepper.vm.tolist(), va=stepper.va.tolist(),
-            machine_bus_ids=self._machine_buses, vt=stepper.vt.tolist(),
-            omega=stepper.omega.tolist(), efd=stepper.efd.tolist(), pm=stepper.pm.tolist(),
+            bus_ids=self._bus_ids, vm=now.vm.tolist(), va=now.va.tolist(),
+            machine_bus_ids=self._machine_buses, vt=now.vt.tolist(),
+            omega=now.omega.tolist(), efd=now.efd.tolist(), pm=now.pm.tolist(),
             parameter_names=names, parameter_values=[float(values[n]) for n in names])
-        state.header.stamp = stamp
-        self._state_pub.publish(state)
-        self._clock_pub.publish(Clock(clock=stamp))
+        msg.header.stamp = stamp
+        self._state_pub.publish(msg)
+        if self._clock_pub.get_subscription_count():  # sim time for whoever uses it
+            self._clock_pub.publish(Clock(clock=stamp))
         episode.t.append(sim_time)
-        episode.vt.append(stepper.vt.copy())
-        episode.omega.append(stepper.omega.copy())
+        episode.vt.append(now.vt)
+        episode.omega.append(now.omega)
         if step > 0 and (step % 10 == 0 or step == episode.n_steps):
             from grid_tuning_msgs.action import RunEpisode
 

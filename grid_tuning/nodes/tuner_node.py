@@ -231,24 +231,30 @@ class EpisodeDispatcher:
         def on_feedback(_):
             worker.last_heard = time.monotonic()
 
-        def on_parameters(future):
-            refused = [f"{name}: {r.reason}" for name, r in
-                       zip(values, future.result().results, strict=True)
-                       if not r.successful]
-            if refused:
-                give_up(f"run {spec.run_id}: {worker.name} refused parameters: "
-                        + "; ".join(refused))
-                return
-            worker.last_heard = time.monotonic()
+        def send_goal():
             goal = RunEpisode.Goal(run_id=spec.run_id, seed=spec.seed)
             worker.episodes.send_goal_async(goal, feedback_callback=on_feedback) \
                 .add_done_callback(on_goal)
+
+        def on_parameters(future):
+            result = future.result().result
+            if not result.successful:
+                give_up(f"run {spec.run_id}: {worker.name} refused parameters: "
+                        f"{result.reason}")
+                return
+            worker.last_heard = time.monotonic()
+            send_goal()
 
         values = {**self._episode_settings, **spec.parameters}
         messages = [ParameterMsg(name=name, value=ParameterValue(
             type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)))
             for name, value in values.items()]
-        worker.parameters.set_parameters(messages).add_done_callback(on_parameters)
+        if not messages:  # nothing to set (rclpy refuses an empty atomic request)
+            send_goal()
+            return
+        # atomically: the run's values all apply or none does (and the plant validates and
+        # logs them once, not once per parameter)
+        worker.parameters.set_parameters_atomically(messages).add_done_callback(on_parameters)
 
     def _report(self, phase, done, total, start, progress, outcome) -> None:
         elapsed = time.monotonic() - start

@@ -2,36 +2,16 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
 import power_sim as ps
-from power_sim.case import CASES_DIR
 from power_sim.model import DaeModel
-
-tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
-
-
-def _variant(tmp_path, edit):
-    doc = tomllib.loads((CASES_DIR / "ieee14.toml").read_text())
-    edit(doc)
-    p = tmp_path / "variant.json"
-    p.write_text(json.dumps(doc))
-    return ps.load_case(p)
-
-
-def _edit_zero_and_nonzero_time_constants(doc):
-    doc["machine"][0]["governor"]["T2"] = 0.5  # hydro reset term active
-    doc["machine"][1]["governor"]["T3"] = 0.0  # servo lag removed: algebraic
-    doc["machine"][0]["avr"]["TR"] = 0.02  # input filter active
-    doc["case"]["condenser_mechanical_power"] = "hold_initial"
 
 
 @pytest.mark.parametrize("variant", [False, True])
-def test_equilibrium_and_jacobian(case, tmp_path, variant):
-    c = _variant(tmp_path, _edit_zero_and_nonzero_time_constants) if variant else case
+def test_equilibrium_and_jacobian(case, request, variant):
+    c = request.getfixturevalue("time_constant_variant") if variant else case
     m = DaeModel(c)
     eq = m.equilibrium()
     sp = m.scenario_params(eq, [c.default_parameters(), {**c.default_parameters(), "KA1": 500}])
@@ -56,8 +36,8 @@ def test_equilibrium_and_jacobian(case, tmp_path, variant):
         assert np.max(np.abs(J - Jn) / scale) < 1e-6
 
 
-def test_variant_runs_flat_and_holds_condenser_power(tmp_path):
-    c = _variant(tmp_path, _edit_zero_and_nonzero_time_constants)
+def test_variant_runs_flat_and_holds_condenser_power(time_constant_variant):
+    c = time_constant_variant
     r = ps.simulate(c, None, ps.constant_trajectory(c, 150, 0.2))
     assert np.max(np.abs(r.omega - 1)) < 1e-12
     assert np.max(np.abs(r.vt - r.vt[0])) < 1e-12
@@ -66,10 +46,10 @@ def test_variant_runs_flat_and_holds_condenser_power(tmp_path):
     np.testing.assert_array_equal(r.pm[-1, 2:], r.pm[0, 2:])
 
 
-def test_no_equilibrium_is_reported(tmp_path):
+def test_no_equilibrium_is_reported(make_variant):
     def edit(doc):
         doc["machine"][2]["avr"]["VRmax"] = 0.1
         doc["machine"][2]["avr"]["VRmin"] = -0.1  # KE*Efd0 = -0.42 is outside
-    c = _variant(tmp_path, edit)
+    c = make_variant(edit)
     with pytest.raises(ps.InitialisationError, match="bus 3"):
         ps.Stepper(c)
