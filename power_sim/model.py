@@ -52,7 +52,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import kernel as _kernel
+from . import kernel as rhs_backend
 from .case import Case
 from .errors import InitialisationError
 from .powerflow import build_ybus, solve_power_flow
@@ -100,7 +100,7 @@ class DaeModel:
         """``backend``: "c" or "numpy" for the residual (:mod:`power_sim.kernel`); None
         takes :data:`power_sim.kernel.BACKEND`."""
         self.case = case
-        self.backend = _kernel.resolve(backend)
+        self.backend = rhs_backend.resolve(backend)
         ma = case.machine_arrays()
         self.ma = ma
         M = len(case.machines)
@@ -207,7 +207,7 @@ class DaeModel:
         self.Wn = np.concatenate([self.W[:2 * N], Wq, Wl], axis=0)
         if hasattr(self, "_rhs_gather"):
             self._set_rc()
-        self._kernel = _kernel.prepare(self)  # the compiled residual (None: numpy serves)
+        self._compiled_rhs = rhs_backend.prepare(self)  # the compiled residual (None: numpy serves)
         self._build_jacobian_pattern()
 
     def _build_rhs_constants(self) -> None:
@@ -489,8 +489,8 @@ class DaeModel:
             lim0 = np.where(clamped, np.where(status > 0, self.VRmax, self.VRmin), 0.0)
         k2 = sp.Rinv * self.T2_2H if self._has_T2 else None
         coef = (sp.Pmc, ka, sp.VREF, lim0, sp.Rinv, k2, sp.Pm0)
-        if self._kernel is not None:
-            return _kernel.coefficients(*coef)
+        if self._compiled_rhs is not None:
+            return rhs_backend.coefficients(*coef)
         return tuple(None if a is None else a[:, None, :] for a in coef)
 
     def rhs_fast(self, z, coef, pq4):
@@ -504,8 +504,8 @@ class DaeModel:
         Vt, u1, KA (VREF - VC - Vf), (omega - 1)/R, Pmc), the network). Arrays are
         (B, 1, k) so that the matmuls stack over the scenarios; every operation is
         row-wise, so a scenario's result does not depend on the batch (in either backend)."""
-        if self._kernel is not None:
-            return _kernel.rhs(self._kernel, z, coef, pq4, self.n)
+        if self._compiled_rhs is not None:
+            return rhs_backend.rhs(self._compiled_rhs, z, coef, pq4, self.n)
         z3 = z[:, None, :]
         fm, Q4, g = self._machine_rows(z3, coef)
         M, nx, nl, Wn, v2min = self._rc_net
@@ -520,8 +520,8 @@ class DaeModel:
 
     def rhs_machines(self, z, coef):
         """The machine rows (the first ``n_x``) of :meth:`rhs_fast`, bit for bit."""
-        if self._kernel is not None:
-            return _kernel.rhs(self._kernel, z, coef, None, self.n_x)
+        if self._compiled_rhs is not None:
+            return rhs_backend.rhs(self._compiled_rhs, z, coef, None, self.n_x)
         return self._machine_rows(z[:, None, :], coef)[0][:, 0]
 
     def _machine_rows(self, z3, coef):

@@ -117,14 +117,14 @@ def test_c_kernel_rejects_mismatched_arrays(case):
     coef = m.rhs_coefficients(sp, None)
     pq4 = m.load_terms(P, Q)
     with pytest.raises(ValueError, match="shapes do not agree"):
-        kernel._ext.rhs(m._kernel, z, coef[:1], pq4, np.empty((2, m.n)))
+        kernel._ext.rhs(m._compiled_rhs, z, coef[:1], pq4, np.empty((2, m.n)))
     with pytest.raises(ValueError, match="shapes do not agree"):  # f needs the demand
-        kernel._ext.rhs(m._kernel, z, coef, None, np.empty((2, m.n)))
+        kernel._ext.rhs(m._compiled_rhs, z, coef, None, np.empty((2, m.n)))
     with pytest.raises(TypeError, match="float64"):
-        kernel._ext.rhs(m._kernel, z.astype(np.float32), coef, pq4, np.empty((2, m.n)))
+        kernel._ext.rhs(m._compiled_rhs, z.astype(np.float32), coef, pq4, np.empty((2, m.n)))
     with pytest.raises(TypeError, match="writable"):
         out = np.empty((2, m.n))
         out.flags.writeable = False
-        kernel._ext.rhs(m._kernel, z, coef, pq4, out)
+        kernel._ext.rhs(m._compiled_rhs, z, coef, pq4, out)
     with pytest.raises(ValueError, match="backend 'fortran'"):
         DaeModel(case, backend="fortran")
