@@ -18,16 +18,35 @@ from grid_tuning.experiment.runs import ProgressCallback, RunSpec
 from grid_tuning.recording.recorder import METADATA_TOPIC  # where the recorder listens
 
 
+def episode_settings(config: ExperimentConfig) -> dict[str, float]:
+    """The plan's plant parameters, set on a plant with every run."""
+    return {"dt": config.dt, "t_final": config.t_final}
+
+
+def load_settings(config: ExperimentConfig) -> dict[str, object]:
+    """The plan's load-node parameters (eqs. (18)-(19)), set on each worker's load node."""
+    load = config.load
+    return {"penetration": load["penetration"], "slope_max": load["slope_max"],
+            "noise": load["noise"], "ou_time_constant": load["ou_time_constant"],
+            "deterministic": False}
+
+
+def _ros_arguments(values: dict[str, object]) -> list[str]:
+    """``-p name:=value`` pairs (YAML values: booleans lower case, strings bare)."""
+    out = []
+    for name, value in values.items():
+        text = str(value).lower() if isinstance(value, bool) else (
+            value if isinstance(value, str) else repr(value))
+        out += ["-p", f"{name}:={text}"]
+    return out
+
+
 def plant_arguments(config: ExperimentConfig) -> list[str]:
-    return ["-p", f"case:={config.case}", "-p", f"dt:={config.dt!r}",
-            "-p", f"t_final:={config.t_final!r}"]
+    return _ros_arguments({"case": config.case, **episode_settings(config)})
 
 
 def load_arguments(config: ExperimentConfig) -> list[str]:
-    load = config.load
-    return ["-p", f"case:={config.case}", "-p", f"penetration:={load['penetration']!r}",
-            "-p", f"slope_max:={load['slope_max']!r}", "-p", f"noise:={load['noise']}",
-            "-p", f"ou_time_constant:={load['ou_time_constant']!r}"]
+    return _ros_arguments({"case": config.case, **load_settings(config)})
 
 
 class _PlanPublisher:
@@ -98,11 +117,14 @@ def run_through_nodes(config: ExperimentConfig, out: Path, *, mcap_path: Path | 
                 config))
             session.executor.add_node(tuner)
             plans = _PlanPublisher(tuner, experiment_record(config, versions))
-            # Only the workers started here, unless the configuration invites others (plants
-            # of other machines in the domain must run the same load model and case).
+            # Only the workers started here, unless the configuration invites others (the
+            # plan's dt, t_final and load model are set on every worker; the case cannot
+            # be, so plants of other machines must run the same case).
             own = None if config.external_workers else {f"/worker_{i}"
                                                          for i in range(config.workers)}
-            dispatcher = tuner.make_dispatcher(session.executor, own)
+            dispatcher = tuner.make_dispatcher(session.executor, own,
+                                               episode_settings=episode_settings(config),
+                                               load_settings=load_settings(config))
             workers = dispatcher.wait_for_workers(config.workers)
             if mcap_path is not None:
                 _wait_for_recorder(session, tuner, workers, group)
@@ -156,12 +178,13 @@ def run_configured_experiment(*, node, executor, config_path: str | None, out: s
                               quick: bool, log: Callable[[str], None]) -> int:
     """``tuner_node``'s job: run the configured plan on the plants in the graph and write
     the report. Each run sets the plan's ``dt`` and ``t_final`` on its plant with the
-    controller parameters, so plants started with other values still run the plan."""
+    controller parameters, and each worker's load node gets the plan's load model before
+    its first run, so nodes started with other values still run the plan."""
     from grid_tuning.experiment.cli import run_experiment_to
     from grid_tuning.experiment.config import load_config
 
     config = load_config(config_path, quick=quick)
-    runner = node.make_dispatcher(executor, episode_settings={"dt": config.dt,
-                                                              "t_final": config.t_final})
+    runner = node.make_dispatcher(executor, episode_settings=episode_settings(config),
+                                  load_settings=load_settings(config))
     return run_experiment_to(config, Path(out) if out else default_out_dir(),
                              show_progress=False, log=log, runner=runner)

@@ -1,8 +1,10 @@
 """``tuner_node`` (node ``tuner``): runs an experiment plan on the plants over ROS 2.
 
 For each design point it sets the controller parameters on a plant through the plant's ROS
-parameter services, requests an episode (``run_episode`` action) and collects the objective;
-then the doe_tuner analysis runs on the results (:mod:`grid_tuning.experiment.pipeline`).
+parameter services (atomically, with the plan's ``dt`` and ``t_final``), requests an episode
+(``run_episode`` action) and collects the objective; then the doe_tuner analysis runs on the
+results (:mod:`grid_tuning.experiment.pipeline`). Before a worker's first run, the plan's
+load model is set on its ``load`` node the same way.
 
 Scale-out: every node named ``plant`` in the graph (``/plant``, ``/worker_0/plant``, ...) is a
 worker; design points go to whichever is free. Seeds belong to runs, not to workers, so the
@@ -35,6 +37,8 @@ class _Worker:
     namespace: str
     parameters: object  # AsyncParameterClient of <ns>/plant
     episodes: object  # ActionClient of <ns>/run_episode
+    load_parameters: object | None = None  # AsyncParameterClient of <ns>/load (load_settings)
+    load_configured: bool = False  # the load settings are in force on <ns>/load
     spec: RunSpec | None = None
     attempt: int = 0
     started: float = 0.0
@@ -56,7 +60,8 @@ class EpisodeDispatcher:
     def __init__(self, node, executor, *, episode_timeout: float = 60.0,
                  discovery_timeout: float = 20.0, min_workers: int = 1,
                  progress_publisher=None, namespaces: set[str] | None = None,
-                 episode_settings: dict[str, float] | None = None):
+                 episode_settings: dict[str, float] | None = None,
+                 load_settings: dict[str, object] | None = None):
         self._node = node
         self._executor = executor
         self._episode_timeout = episode_timeout
@@ -66,6 +71,9 @@ class EpisodeDispatcher:
         self._namespaces = namespaces  # None: every plant in the graph is a worker
         # set on the plant with each run's parameters, e.g. dt and t_final of the plan
         self._episode_settings = dict(episode_settings or {})
+        # set once on each worker's load node before its first run (lambda, m_max, noise):
+        # a load node started by someone else with other values would change every result
+        self._load_settings = dict(load_settings or {})
         self._workers: dict[str, _Worker] = {}
         self._dead: set[str] = set()
         self._last_discovery = 0.0
@@ -99,7 +107,9 @@ class EpisodeDispatcher:
             worker = _Worker(namespace,
                              AsyncParameterClient(self._node, f"{prefix}/plant"),
                              ActionClient(self._node, RunEpisode,
-                                          f"{prefix}/{common.EPISODE_ACTION}"))
+                                          f"{prefix}/{common.EPISODE_ACTION}"),
+                             AsyncParameterClient(self._node, f"{prefix}/load")
+                             if self._load_settings else None)
             self._workers[namespace] = worker
             self.log.info(f"worker found: {worker.name}")
         for namespace, worker in self._workers.items():
@@ -114,7 +124,9 @@ class EpisodeDispatcher:
             self.discover()
             ready = [w for w in self._workers.values()
                      if w.alive and w.episodes.server_is_ready()
-                     and w.parameters.services_are_ready()]
+                     and w.parameters.services_are_ready()
+                     and (w.load_parameters is None
+                          or w.load_parameters.services_are_ready())]
             if len(ready) >= count:
                 return [w.name for w in ready]
             if time.monotonic() > end:
@@ -194,8 +206,6 @@ class EpisodeDispatcher:
 
     def _dispatch(self, worker: _Worker, spec: RunSpec, finished) -> None:
         from grid_tuning_msgs.action import RunEpisode
-        from rcl_interfaces.msg import Parameter as ParameterMsg
-        from rcl_interfaces.msg import ParameterType, ParameterValue
 
         self._attempts += 1
         worker.attempt = attempt = self._attempts
@@ -245,16 +255,31 @@ class EpisodeDispatcher:
             worker.last_heard = time.monotonic()
             send_goal()
 
-        values = {**self._episode_settings, **spec.parameters}
-        messages = [ParameterMsg(name=name, value=ParameterValue(
-            type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)))
-            for name, value in values.items()]
-        if not messages:  # nothing to set (rclpy refuses an empty atomic request)
-            send_goal()
-            return
-        # atomically: the run's values all apply or none does (and the plant validates and
-        # logs them once, not once per parameter)
-        worker.parameters.set_parameters_atomically(messages).add_done_callback(on_parameters)
+        messages = _parameter_messages({**self._episode_settings, **spec.parameters})
+        def set_plant_parameters():
+            if not messages:  # nothing to set (rclpy refuses an empty atomic request)
+                send_goal()
+                return
+            # atomically: the run's values all apply or none does (and the plant validates
+            # and logs them once, not once per parameter)
+            worker.parameters.set_parameters_atomically(messages) \
+                .add_done_callback(on_parameters)
+
+        def on_load_parameters(future):
+            result = future.result().result
+            if not result.successful:
+                give_up(f"run {spec.run_id}: {worker.namespace.rstrip('/')}/load refused the "
+                        f"plan's load settings: {result.reason}")
+                return
+            worker.load_configured = True
+            worker.last_heard = time.monotonic()
+            set_plant_parameters()
+
+        if worker.load_parameters is not None and not worker.load_configured:
+            worker.load_parameters.set_parameters_atomically(
+                _parameter_messages(self._load_settings)).add_done_callback(on_load_parameters)
+        else:
+            set_plant_parameters()
 
     def _report(self, phase, done, total, start, progress, outcome) -> None:
         elapsed = time.monotonic() - start
@@ -273,6 +298,22 @@ class EpisodeDispatcher:
             self._progress_publisher.publish(msg)
         if progress is not None:
             progress(phase, done, total)
+
+
+def _parameter_messages(values: dict[str, object]) -> list:
+    """rcl_interfaces Parameter messages: booleans and strings as such, numbers as doubles
+    (every numeric parameter of the plant and load nodes is a double)."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+
+    def typed(value) -> ParameterValue:
+        if isinstance(value, bool):
+            return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+        if isinstance(value, str):
+            return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
+
+    return [ParameterMsg(name=name, value=typed(value)) for name, value in values.items()]
 
 
 class _TraceCollector:
@@ -354,17 +395,20 @@ class TunerNode(Node):
             ExperimentProgress, common.PROGRESS_TOPIC, common.reliable_qos())
 
     def make_dispatcher(self, executor, namespaces: set[str] | None = None,
-                        episode_settings: dict[str, float] | None = None
+                        episode_settings: dict[str, float] | None = None,
+                        load_settings: dict[str, object] | None = None
                         ) -> EpisodeDispatcher:
         """The dispatcher over every plant in the graph, or only those in ``namespaces``;
-        ``episode_settings`` (e.g. ``dt``, ``t_final``) are set on a plant with each run."""
+        ``episode_settings`` (e.g. ``dt``, ``t_final``) are set on a plant with each run,
+        ``load_settings`` (e.g. ``penetration``, ``noise``) once on each worker's load node
+        before its first run."""
         return EpisodeDispatcher(
             self, executor,
             episode_timeout=float(self.get_parameter("episode_timeout").value),
             discovery_timeout=float(self.get_parameter("discovery_timeout").value),
             min_workers=int(self.get_parameter("workers").value),
             progress_publisher=self.progress_publisher, namespaces=namespaces,
-            episode_settings=episode_settings)
+            episode_settings=episode_settings, load_settings=load_settings)
 
 
 def main(argv: list[str] | None = None) -> int:

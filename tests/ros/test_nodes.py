@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import power_sim
-from grid_tuning.experiment.runs import RunSpec
+from grid_tuning.experiment.runs import RunFailed, RunSpec
 from grid_tuning.nodes.tuner_node import TunerNode
 from grid_tuning.session import ros_session
 
@@ -154,7 +154,6 @@ def test_rejected_change_leaves_the_run_unchanged(start_workers, ros_domain_id, 
 
 
 def test_missing_load_node_ends_the_episode_with_an_error(ros_domain_id, tmp_path):
-    from grid_tuning.experiment.runs import RunFailed
     from grid_tuning.launch import ProcessGroup, worker_processes
 
     plant_only = [n for n in worker_processes(1, PLANT_ARGS + ["-p", "demand_timeout:=1.0"])
@@ -226,3 +225,24 @@ def test_dispatcher_sets_the_plans_horizon_on_the_plant(start_workers, ros_domai
     expected = power_sim.simulate(CASE, {**CASE.default_parameters(), "KA2": 100.0},
                                   trajectory, dt=DT, t_final=2.0)
     assert outcome.objective == expected.objective
+
+
+def test_dispatcher_sets_the_plans_load_model_on_the_load_node(start_workers, ros_domain_id):
+    # The load node was started with another lambda and noise model; the plan's (the
+    # defaults of power_sim.LoadModel) must be what the run sees, or results would depend
+    # on how someone started the node.
+    start_workers(1, PLANT_ARGS, ["-p", "penetration:=0.05", "-p", "noise:=ou"])
+    plan = {"penetration": LOADS.penetration, "slope_max": LOADS.slope_max,
+            "noise": LOADS.noise, "ou_time_constant": 1.0, "deterministic": False}
+    with ros_session("test_load_settings", domain_id=ros_domain_id) as session:
+        tuner = TunerNode(context=session.context)
+        session.executor.add_node(tuner)
+        dispatcher = tuner.make_dispatcher(session.executor, load_settings=plan)
+        outcomes = dispatcher.run("test", [RunSpec(1, 41, {}), RunSpec(2, 42, {"KA1": 80.0})])
+        refusing = tuner.make_dispatcher(session.executor,
+                                         load_settings={**plan, "noise": "pink"})
+        with pytest.raises(RunFailed, match=r"/worker_0/load refused the plan's load "
+                                             r"settings: .*pink"):
+            refusing.run("test", [RunSpec(3, 43, {})])
+    assert outcomes[0].objective == expected_objective({}, 41)
+    assert outcomes[1].objective == expected_objective({"KA1": 80.0}, 42)
