@@ -66,7 +66,8 @@ def register(subparsers) -> None:
                    help="load step event, e.g. 14:0.2@1.0 (repeatable)")
     s.add_argument("--fault", action="append", default=[], metavar="BUS@START:CLEAR",
                    help="three-phase fault at BUS from START until CLEAR [s], e.g. 7@1.0:1.1 "
-                   "(repeatable; at the nearest grid points)")
+                   "(repeatable; at the nearest grid points; resolve the transient with a "
+                   "small --dt, e.g. 0.01)")
     s.add_argument("--fault-reactance", type=float, default=0.01, metavar="X",
                    help="fault reactance, pu on the system base (default 0.01)")
     s.add_argument("--set", action="extend", nargs="+", default=[], metavar="NAME=VALUE",
@@ -177,7 +178,13 @@ def simulate_command(args) -> int:
     except (ValueError, InitialisationError) as exc:
         return _fail(cmd, str(exc))
     except ConvergenceError as exc:
-        return _fail(cmd, str(exc), code=1)
+        hint = ""
+        if args.fault and args.dt > 0.02:
+            # measured on ieee14 (fault at bus 4, 0.2 s): the post-fault swing needs about
+            # 0.01 s to converge in dt (0.05 s is still 0.1 pu off); 0.2 s can diverge
+            hint = (f"; a fault transient is not resolved at dt = {args.dt:g} s: "
+                    "try --dt 0.01")
+        return _fail(cmd, str(exc) + hint, code=1)
     if args.trace:
         try:
             _write_trace(args.trace, res)

@@ -74,6 +74,18 @@ def test_simulate_fault_disturbs_and_clears(capsys):
     assert d["objective"] > 1e-3
 
 
+def test_unresolved_fault_transient_fails_with_the_time_and_a_remedy(capsys):
+    # a 0.2 s fault at bus 4 swings bus 1's voltage to ~1.34 pu after clearing; at the
+    # paper's 0.2 s step Newton diverges: exit 1, the time named, a smaller step suggested
+    code, _, err = run(["simulate", "--deterministic", "--t-final", "6",
+                        "--fault", "4@1.0:1.2", "--json"], capsys)
+    assert code == 1
+    assert "did not converge at t = " in err and "try --dt 0.01" in err
+    code, _, _ = run(["simulate", "--deterministic", "--t-final", "6", "--dt", "0.01",
+                      "--fault", "4@1.0:1.2", "--json"], capsys)
+    assert code == 0
+
+
 @pytest.mark.parametrize("argv, word", [
     (["simulate", "--fault", "7@1.1:1.0"], "START < CLEAR"),
     (["simulate", "--fault", "7:1.0"], "7:1.0"),
