@@ -47,4 +47,4 @@ constraints: setup
 	  $(PY) -m pip freeze --disable-pip-version-check 2>/dev/null | grep -v -E '^(-e |grid.tuning)') > constraints.txt
 
 clean:
-	rm -rf build $(VENV) .pytest_cache
+	rm -rf build $(VENV) .pytest_cache power_sim/_rhs_kernel*.so

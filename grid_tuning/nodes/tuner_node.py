@@ -94,8 +94,13 @@ class EpisodeDispatcher:
         from rclpy.parameter_client import AsyncParameterClient
 
         self._last_discovery = time.monotonic()
-        present = {ns for name, ns in self._node.get_node_names_and_namespaces()
+        graph = self._node.get_node_names_and_namespaces()
+        present = {ns for name, ns in graph
                    if name == "plant" and (self._namespaces is None or ns in self._namespaces)}
+        loads = {ns for name, ns in graph if name == "load"}
+        for namespace, worker in self._workers.items():
+            if namespace not in loads:  # gone or restarting: configure it again when back
+                worker.load_configured = False
         for namespace in sorted(present):
             known = self._workers.get(namespace)
             if namespace in self._dead or (known is not None and known.alive):
@@ -256,6 +261,7 @@ class EpisodeDispatcher:
             send_goal()
 
         messages = _parameter_messages({**self._episode_settings, **spec.parameters})
+
         def set_plant_parameters():
             if not messages:  # nothing to set (rclpy refuses an empty atomic request)
                 send_goal()
