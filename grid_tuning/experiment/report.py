@@ -39,6 +39,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from doe_tuner.report import format_number
 from grid_tuning.experiment import paper_values as paper
 from grid_tuning.experiment.pipeline import PHASES, ExperimentResults
 from grid_tuning.experiment.results_json import SEED_RULE, planned_phases, write_results_json
@@ -63,26 +64,8 @@ PU_S = "pu·s"
 # ------------------------------------------------------------------ formatting
 
 def fmt(v, digits: int = 5) -> str:
-    """A number for a table: ``digits`` significant digits, scientific when tiny or huge,
-    blank for None/NaN, ``yes``/``no`` for booleans."""
-    if v is None:
-        return ""
-    if isinstance(v, bool | np.bool_):
-        return "yes" if v else "no"
-    if isinstance(v, int | np.integer):
-        return str(int(v))
-    if isinstance(v, float | np.floating):
-        v = float(v)
-        if math.isnan(v):
-            return ""
-        if math.isinf(v):
-            return "∞" if v > 0 else "−∞"
-        if v == 0:
-            return "0"
-        if abs(v) >= 1e5 or abs(v) < 1e-3:
-            return f"{v:.{digits - 1}e}"
-        return f"{v:.{digits}g}"
-    return str(v)
+    """A number for a report table (:func:`doe_tuner.report.format_number`, 5 digits)."""
+    return format_number(v, digits)
 
 
 def _p(v) -> str:

@@ -34,17 +34,15 @@ byte-identical file.
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
+from doe_tuner.report import jsonable
 from grid_tuning.experiment.pipeline import PHASES, ExperimentResults
 
 __all__ = [
@@ -74,32 +72,12 @@ SEED_RULE = ("seed = SeedSequence([base, phase_index, index]).generate_state(1, 
 # ------------------------------------------------------------------ plain conversion
 
 def plain(obj: Any) -> Any:
-    """Recursively convert to JSON types: numpy scalars/arrays, pandas objects, tuples,
-    paths and dataclasses; NaN/inf -> None; dict keys -> str."""
-    if obj is None or isinstance(obj, str):
-        return obj
-    if isinstance(obj, bool | np.bool_):
-        return bool(obj)
-    if isinstance(obj, int | np.integer):
-        return int(obj)
-    if isinstance(obj, float | np.floating):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, Mapping):
-        return {str(k): plain(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [plain(v) for v in obj.tolist()]
-    if isinstance(obj, pd.DataFrame):
-        return table_to_json(obj)
-    if isinstance(obj, pd.Series):
-        return {str(k): plain(v) for k, v in obj.items()}
-    if isinstance(obj, os.PathLike):
-        return os.fspath(obj)
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    raise TypeError(f"cannot put a {type(obj).__name__} into results.json")
+    """Recursively convert to JSON types (:func:`doe_tuner.report.jsonable`, tables in the
+    ordered layout of :func:`table_to_json`); anything else is an error."""
+    try:
+        return jsonable(obj, table=table_to_json, strict=True)
+    except TypeError as exc:
+        raise TypeError(f"results.json: {exc}") from None
 
 
 def table_to_json(frame: pd.DataFrame) -> dict:

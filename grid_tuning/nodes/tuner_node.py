@@ -251,39 +251,36 @@ class EpisodeDispatcher:
             worker.episodes.send_goal_async(goal, feedback_callback=on_feedback) \
                 .add_done_callback(on_goal)
 
-        def on_parameters(future):
-            result = future.result().result
-            if not result.successful:
-                give_up(f"run {spec.run_id}: {worker.name} refused parameters: "
-                        f"{result.reason}")
-                return
-            worker.last_heard = time.monotonic()
-            send_goal()
+        def set_atomically(client, values: dict, refused: str, then) -> None:
+            """Set ``values`` on a node in one request (all apply or none; the node
+            validates and logs them once), then ``then()``; a refusal ends the run with
+            ``refused`` and the node's reason."""
+            def done(future):
+                result = future.result().result
+                if not result.successful:
+                    give_up(f"run {spec.run_id}: {refused}: {result.reason}")
+                    return
+                worker.last_heard = time.monotonic()
+                then()
 
-        messages = _parameter_messages({**self._episode_settings, **spec.parameters})
+            if not values:  # nothing to set (rclpy refuses an empty atomic request)
+                then()
+                return
+            client.set_parameters_atomically(_parameter_messages(values)) \
+                .add_done_callback(done)
 
         def set_plant_parameters():
-            if not messages:  # nothing to set (rclpy refuses an empty atomic request)
-                send_goal()
-                return
-            # atomically: the run's values all apply or none does (and the plant validates
-            # and logs them once, not once per parameter)
-            worker.parameters.set_parameters_atomically(messages) \
-                .add_done_callback(on_parameters)
+            set_atomically(worker.parameters, {**self._episode_settings, **spec.parameters},
+                           f"{worker.name} refused parameters", send_goal)
 
-        def on_load_parameters(future):
-            result = future.result().result
-            if not result.successful:
-                give_up(f"run {spec.run_id}: {worker.namespace.rstrip('/')}/load refused the "
-                        f"plan's load settings: {result.reason}")
-                return
+        def load_configured():
             worker.load_configured = True
-            worker.last_heard = time.monotonic()
             set_plant_parameters()
 
         if worker.load_parameters is not None and not worker.load_configured:
-            worker.load_parameters.set_parameters_atomically(
-                _parameter_messages(self._load_settings)).add_done_callback(on_load_parameters)
+            set_atomically(worker.load_parameters, self._load_settings,
+                           f"{worker.namespace.rstrip('/')}/load refused the plan's load "
+                           "settings", load_configured)
         else:
             set_plant_parameters()
 
