@@ -42,6 +42,12 @@ except ImportError:  # pragma: no cover - ROS is part of the project's environme
 STEPS_PER_TURN = 10
 #: A sample this overdue [s] is asked for again (the first request may precede discovery).
 REQUEST_RETRY = 0.5
+#: Action feedback (progress, and the client's sign of life) at most this often [s] of wall
+#: time, and at the last step: every client wakes for each one, and an unpaced episode
+#: takes a few tens of milliseconds.
+FEEDBACK_PERIOD = 0.25
+#: How long [s] a finished episode's result is kept for a client that has not fetched it.
+RESULT_TIMEOUT = 2
 
 
 @dataclass
@@ -59,6 +65,7 @@ class Episode:
     samples: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     next_step: int = 1
     last_progress: float = field(default_factory=time.monotonic)
+    last_feedback: float = field(default_factory=time.monotonic)
     requested_at: float = -math.inf  # when the missing samples were last asked for
     t: list[float] = field(default_factory=list)
     vt: list[np.ndarray] = field(default_factory=list)
@@ -117,9 +124,14 @@ class PlantNode(Node):
         self.create_subscription(LoadDemand, common.LOAD_DEMAND_TOPIC, self._on_demand,
                                  common.reliable_qos(common.EPISODE_BURST_DEPTH))
         self._demand_topic = self.resolve_topic_name(common.LOAD_DEMAND_TOPIC)
+        # A finished goal stays in every status message for result_timeout (rclpy: 10 s),
+        # so at tens of milliseconds a run each status message (published on every goal
+        # state change, read by every client) listed hundreds of goals: quadratic work.
+        # Clients ask for the result when the goal is accepted, long before it ends.
         self._action = ActionServer(
             self, RunEpisode, common.EPISODE_ACTION, execute_callback=self._execute,
-            goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
+            goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
+            result_timeout=RESULT_TIMEOUT)
         self._pacing_timer = None
         self._watchdog = self.create_timer(0.05, self._check_timeout)
         self.get_logger().info(
@@ -178,15 +190,25 @@ class PlantNode(Node):
         if self._episode is not None:
             goal_handle.abort()
             return RunEpisode.Result(success=False, message="another episode is running")
-        if goal.parameter_names:
-            # atomically: all of the run's values or none, one validation and one log line
-            # (rclpy's logger inspects the caller's source, about a millisecond a line)
-            result = self.set_parameters_atomically([
-                Parameter(n, Parameter.Type.DOUBLE, float(v))
-                for n, v in zip(goal.parameter_names, goal.parameter_values, strict=True)])
-            if not result.successful:
+        if goal.parameter_names or goal.parameter_values:
+            # The run's parameters set as this node's ROS parameters (the same validation,
+            # /parameter_events), atomically: all of them or none, one log line (rclpy's
+            # logger inspects the caller's source, about a millisecond a line).
+            unknown = [n for n in goal.parameter_names if not self.has_parameter(n)]
+            if len(goal.parameter_names) != len(goal.parameter_values):
+                reason = (f"{len(goal.parameter_names)} parameter names but "
+                          f"{len(goal.parameter_values)} values")
+            elif unknown:
+                reason = (f"unknown parameter {', '.join(unknown)}; the plant's parameters: "
+                          + ", ".join(self.list_parameters([], 0).names))
+            else:
+                result = self.set_parameters_atomically([
+                    Parameter(n, Parameter.Type.DOUBLE, float(v))
+                    for n, v in zip(goal.parameter_names, goal.parameter_values, strict=True)])
+                reason = None if result.successful else result.reason
+            if reason is not None:
                 goal_handle.abort()
-                return RunEpisode.Result(success=False, message=result.reason)
+                return RunEpisode.Result(success=False, message=f"parameters refused: {reason}")
         dt = float(self.get_parameter("dt").value)
         t_final = float(self.get_parameter("t_final").value)
         n_steps = int(round(t_final / dt))
@@ -288,9 +310,12 @@ class PlantNode(Node):
         episode.t.append(sim_time)
         episode.vt.append(now.vt)
         episode.omega.append(now.omega)
-        if step > 0 and (step % 10 == 0 or step == episode.n_steps):
+        wall = time.monotonic()
+        if step > 0 and (step == episode.n_steps
+                         or wall - episode.last_feedback >= FEEDBACK_PERIOD):
             from grid_tuning_msgs.action import RunEpisode
 
+            episode.last_feedback = wall
             episode.goal_handle.publish_feedback(RunEpisode.Feedback(
                 step=step, steps_total=episode.n_steps, sim_time=sim_time))
 

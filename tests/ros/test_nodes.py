@@ -246,3 +246,22 @@ def test_dispatcher_sets_the_plans_load_model_on_the_load_node(start_workers, ro
             refusing.run("test", [RunSpec(3, 43, {})])
     assert outcomes[0].objective == expected_objective({}, 41)
     assert outcomes[1].objective == expected_objective({"KA1": 80.0}, 42)
+
+
+@pytest.mark.parametrize("parameters, reason", [
+    ({"KA1": -5.0}, "KA1"),             # a negative gain: outside the declared range
+    ({"KX9": 1.0}, "unknown parameter KX9"),
+])
+def test_refused_run_parameters_fail_the_run_naming_them(start_workers, ros_domain_id,
+                                                         parameters, reason):
+    start_workers(1, PLANT_ARGS)
+    with ros_session("test_refused", domain_id=ros_domain_id) as session:
+        tuner = TunerNode(context=session.context)
+        session.executor.add_node(tuner)
+        dispatcher = tuner.make_dispatcher(session.executor)
+        with pytest.raises(RunFailed, match=rf"run 7 \(seed 71\) on /worker_0/plant: "
+                                             rf"parameters refused: .*{reason}"):
+            dispatcher.run("test", [RunSpec(7, 71, parameters)])
+        # the plant kept its values and still runs the next episode
+        [outcome] = dispatcher.run("test", [RunSpec(8, 81, {})])
+    assert outcome.objective == expected_objective({}, 81)
