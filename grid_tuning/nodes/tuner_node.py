@@ -130,9 +130,7 @@ class EpisodeDispatcher:
         while True:
             self.discover()
             ready = [w for w in self._workers.values()
-                     if w.alive and w.episodes.server_is_ready()
-                     and (w.load_parameters is None
-                          or w.load_parameters.services_are_ready())]
+                     if w.alive and w.episodes.server_is_ready() and self._load_ready(w)]
             if len(ready) >= count:
                 return [w.name for w in ready]
             if time.monotonic() > end:
@@ -141,6 +139,13 @@ class EpisodeDispatcher:
                     f"{self._discovery_timeout:g} s (found: {self.workers() or 'none'}); are "
                     "plant_node and load_node running on this ROS_DOMAIN_ID?")
             self._executor.spin_once(timeout_sec=0.05)
+
+    @staticmethod
+    def _load_ready(worker: _Worker) -> bool:
+        """The worker's load node can take the load settings (or needs none): a request
+        sent before the service is matched would be lost."""
+        return (worker.load_parameters is None or worker.load_configured
+                or worker.load_parameters.services_are_ready())
 
     def _drop(self, worker: _Worker, why: str, *, for_good: bool = True) -> None:
         """Stop using ``worker``; one that left the graph is used again if it comes back,
@@ -197,7 +202,7 @@ class EpisodeDispatcher:
                     pending.appendleft(worker.spec)  # re-run elsewhere, same seed
                     worker.spec = None
                 if (pending and worker.alive and worker.spec is None
-                        and worker.episodes.server_is_ready()):
+                        and worker.episodes.server_is_ready() and self._load_ready(worker)):
                     self._dispatch(worker, pending.popleft(), finished)
             if pending and not any(w.alive for w in self._workers.values()):
                 self.wait_for_workers(1)
