@@ -10,11 +10,12 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from timing import best_of  # noqa: E402
 
 import doe_tuner as dt  # noqa: E402
 
@@ -22,15 +23,6 @@ FACTORS = {"KA8": (25, 500), "KA6": (25, 500), "KA3": (25, 500), "KA2": (25, 500
            "KA1": (25, 500), "R2": (0.02, 0.1), "R1": (0.02, 0.1)}
 EQ22 = {"Intercept": 0.0518, "KA2": -4.5868e-5, "KA1": -1.4479e-4,
         "I(KA1**2)": 1.6678e-7, "I(KA2**2*KA1)": 1.8613e-10}
-
-
-def best_of(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return min(times), out
 
 
 def main(argv=None) -> int:

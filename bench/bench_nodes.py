@@ -16,6 +16,7 @@ import argparse
 import time
 
 import numpy as np
+from timing import best_of
 
 
 def screening_specs(runs: int):
@@ -39,14 +40,13 @@ def in_process(specs, t_final: float, dt: float, repeat: int = 3):
     case = power_sim.load_case("ieee14")
     model = power_sim.LoadModel()
     n = int(round(t_final / dt))
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
+    def sample_and_simulate():
         trajectories = [model.sample(case, s.seed, n, dt) for s in specs]
-        batch = power_sim.simulate_batch(case, [s.parameters for s in specs], trajectories,
-                                         dt=dt, t_final=t_final)
-        times.append(time.perf_counter() - start)
-    return min(times), np.asarray(batch.objective)
+        return power_sim.simulate_batch(case, [s.parameters for s in specs], trajectories,
+                                        dt=dt, t_final=t_final)
+
+    wall, batch = best_of(sample_and_simulate, repeat)
+    return wall, np.asarray(batch.objective)
 
 
 def distributed(specs, workers: int, t_final: float, dt: float):

@@ -22,6 +22,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
+from timing import best_of  # noqa: E402
+
 import power_sim as ps  # noqa: E402
 
 
@@ -45,15 +47,7 @@ def measure(batch_size: int, repeat: int) -> dict:
     trajs = [lm.sample(case, s, n, dt) for s in range(batch_size)]
     ps.simulate(case, design[0], trajs[0], dt=dt, t_final=tf)  # warm-up (model, caches)
 
-    def best(fn):
-        times = []
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            out = fn()
-            times.append(time.perf_counter() - t0)
-        return min(times), out
-
-    t_one, one = best(lambda: ps.simulate(case, None, trajs[0], dt=dt, t_final=tf))
+    t_one, one = best_of(lambda: ps.simulate(case, None, trajs[0], dt=dt, t_final=tf), repeat)
 
     def stepper_run():  # the plant node's use: one Stepper fed the trajectory row by row
         st = ps.Stepper(case, None, dt=dt)
@@ -61,8 +55,9 @@ def measure(batch_size: int, repeat: int) -> dict:
             st.step(trajs[0].p[k], trajs[0].q[k])
         return st
 
-    t_step, _ = best(stepper_run)
-    t_batch, batch = best(lambda: ps.simulate_batch(case, design, trajs, dt=dt, t_final=tf))
+    t_step, _ = best_of(stepper_run, repeat)
+    t_batch, batch = best_of(
+        lambda: ps.simulate_batch(case, design, trajs, dt=dt, t_final=tf), repeat)
     t0 = time.perf_counter()
     loop = [ps.simulate(case, p, tr, dt=dt, t_final=tf) for p, tr in zip(design, trajs,
                                                                          strict=True)]
