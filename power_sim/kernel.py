@@ -85,12 +85,10 @@ def prepare(model):
 
 def coefficients(Pmc, ka, VREF, lim0, Rinv, k2, Pm0) -> np.ndarray:
     """The per-scenario constants packed as the C kernel reads them, (B, 4 M + 3 G)."""
-    B = Pmc.shape[0]
-    zeros_m = np.zeros_like(Pmc)
+    # C order: np.concatenate keeps the inputs' layout, which may be Fortran order
     return np.ascontiguousarray(np.concatenate(
-        [Pmc, ka, VREF, zeros_m if lim0 is None else lim0, Rinv,
-         np.zeros_like(Rinv) if k2 is None else k2, Pm0], axis=1).reshape(B, -1),
-        dtype=np.float64)
+        [Pmc, ka, VREF, np.zeros_like(Pmc) if lim0 is None else lim0, Rinv,
+         np.zeros_like(Rinv) if k2 is None else k2, Pm0], axis=1), dtype=np.float64)
 
 
 def rhs(kernel, z: np.ndarray, coef: np.ndarray, pq4: np.ndarray, n_out: int) -> np.ndarray:
