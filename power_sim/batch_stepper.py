@@ -22,7 +22,14 @@ from .integrator import (
     make_engine,
 )
 from .results import BatchResult
-from .simulation import _check_dt, _get_case, _model_for, batch_result
+from .simulation import (
+    _check_dt,
+    _get_case,
+    _model_for,
+    batch_result,
+    lost_points,
+    scenario_objectives,
+)
 
 
 class BatchStepper:
@@ -127,9 +134,29 @@ class BatchStepper:
                 "omega": z[:, :, m.sl["omega"]], "efd": z[:, :, m.sl["Efd"]],
                 "pm": m.pm_machines(flat, sp).reshape(*shape, m.M)}
 
-    def result(self, seeds=None) -> BatchResult:
-        """The runs' :class:`BatchResult` (objectives of eq. (20)) once every step is in."""
+    def _check_complete(self) -> None:
         if self.next_step <= self.n_steps:
             raise ValueError(f"step {self.next_step} of {self.n_steps} not integrated yet")
+
+    def result(self, seeds=None) -> BatchResult:
+        """The runs' :class:`BatchResult` (objectives of eq. (20)) once every step is in."""
+        self._check_complete()
         return batch_result(self.case, self.model, self._eng, self._zs, self.dt, self.params,
                             list(seeds) if seeds is not None else [None] * self.B)
+
+    def objectives(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(f, iae_v, iae_w) of every run once every step is in: :meth:`result`'s
+        objective, iae_v and iae_w bit for bit (the same traces through the same
+        :func:`scenario_objectives`), without the other records :meth:`result` builds
+        (all buses' voltages and angles, Efd, Pm ... of every step), which the plant, having
+        published the states block by block, does not need: a third of result's cost."""
+        self._check_complete()
+        m = self.model
+        zs = self._zs
+        vt = m.terminal_voltages(zs)
+        omega = np.ascontiguousarray(zs[:, :, m.sl["omega"]])
+        if self._eng.failed.any():
+            gone = lost_points(self._eng, self.n_steps)
+            vt[gone] = np.nan
+            omega[gone] = np.nan
+        return scenario_objectives(self.case, np.arange(self.n_steps + 1) * self.dt, vt, omega)

@@ -322,6 +322,13 @@ class DaeModel:
         va = np.arctan2(b, a)
         return vm, va
 
+    def terminal_voltages(self, z):
+        """The machines' terminal voltage magnitudes (..., M): :meth:`outputs`' ``vm`` at
+        the machine buses, the same arithmetic on those columns only."""
+        a = z[..., self.sl["Vre"]][..., self.mpos]
+        b = z[..., self.sl["Vim"]][..., self.mpos]
+        return np.sqrt(a * a + b * b)
+
     def pm_machines(self, z, sp: ScenarioParams):
         Pmm = sp.Pmc.copy()
         Pmm[:, self.gm] += z[:, self.sl["Pm"]]

@@ -178,6 +178,24 @@ def simulate_batch(case, params_list: Sequence[dict | None], trajectories, dt: f
                         w1=w1, w2=w2)
 
 
+def lost_points(eng, n: int) -> np.ndarray:
+    """(B, n+1) True where a given-up scenario (on_error="nan") has no point: from the
+    step it failed at on."""
+    return np.arange(n + 1)[None, :] >= np.where(eng.failed, eng.fail_step, n + 1)[:, None]
+
+
+def scenario_objectives(case: Case, t: np.ndarray, vt: np.ndarray, omega: np.ndarray, *,
+                        w1=None, w2=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(f, iae_v, iae_w) of each scenario from its traces vt, omega (B, n+1, M): one
+    :func:`run_objective` per scenario, so that a scenario's objective is the same
+    arithmetic in any batch (and in :func:`simulate`)."""
+    B, M = vt.shape[0], vt.shape[-1]
+    f, iv, iw = np.empty(B), np.empty((B, M)), np.empty((B, M))
+    for b in range(B):
+        f[b], iv[b], iw[b] = run_objective(case, t, vt[b], omega[b], w1=w1, w2=w2)
+    return f, iv, iw
+
+
 def batch_result(case: Case, model: DaeModel, eng, zs: np.ndarray, h: float,
                  params_full: list[dict], seeds: list, *, w1=None, w2=None) -> BatchResult:
     """The :class:`BatchResult` of an engine's points ``zs`` (B, n+1, n_var) on the grid of
@@ -194,18 +212,13 @@ def batch_result(case: Case, model: DaeModel, eng, zs: np.ndarray, h: float,
         np.repeat(np.arange(B), n + 1))).reshape(B, n + 1, model.M)
     failed = eng.failed.copy()
     if failed.any():  # given up (on_error="nan"): NaN from the failed step on
-        gone = np.arange(n + 1)[None, :] >= np.where(failed, eng.fail_step, n + 1)[:, None]
+        gone = lost_points(eng, n)
         vm_r[gone] = np.nan
         va_r[gone] = np.nan
         for arr in rec.values():
             arr[gone] = np.nan
     t = np.arange(n + 1) * h
-    # per scenario, so that a scenario's objective is the same arithmetic in any batch
-    f = np.empty(B)
-    iv = np.empty((B, model.M))
-    iw = np.empty((B, model.M))
-    for b in range(B):
-        f[b], iv[b], iw[b] = run_objective(case, t, rec["vt"][b], rec["omega"][b], w1=w1, w2=w2)
+    f, iv, iw = scenario_objectives(case, t, rec["vt"], rec["omega"], w1=w1, w2=w2)
     return BatchResult(
         t=t, vm=vm_r, va=va_r, objective=f, iae_v=iv, iae_w=iw, params=params_full,
         seeds=list(seeds), machine_buses=case.machine_buses,

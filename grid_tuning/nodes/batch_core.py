@@ -73,7 +73,7 @@ class SubBatch:
 
     batch_id: int
     runs: list[BatchRun]
-    stepper: object  # power_sim.BatchStepper
+    stepper: object | None  # power_sim.BatchStepper (None until set up)
     n_steps: int
     dt: float
     next_step: int = 1
@@ -85,11 +85,19 @@ class SubBatch:
     changed: str = ""
 
     @classmethod
-    def start(cls, batch_id: int, runs: list[BatchRun], case, n_steps: int, dt: float):
+    def start(cls, batch_id: int, runs: list[BatchRun], case, n_steps: int, dt: float,
+              before_set_up=None):
+        """The sub-batch of ``runs`` with its stepper set up; ``before_set_up(sub)`` is
+        called first (the plant asks for the demand there: the load node draws it while
+        the stepper is set up, instead of after)."""
         import power_sim
 
-        stepper = power_sim.BatchStepper(case, [r.parameters for r in runs], n_steps, dt=dt)
-        return cls(batch_id, runs, stepper, n_steps, dt)
+        sub = cls(batch_id, runs, None, n_steps, dt)
+        if before_set_up is not None:
+            before_set_up(sub)
+        sub.stepper = power_sim.BatchStepper(case, [r.parameters for r in runs], n_steps,
+                                             dt=dt)
+        return sub
 
     @property
     def run_ids(self) -> list[int]:
@@ -161,18 +169,21 @@ class SubBatch:
     def outcomes(self, case, t_final: float, message_type):
         """(RunObjective messages of the runs that finished, [(run id, why) of those given
         up]) once every step is in."""
-        result = self.stepper.result(seeds=[r.seed for r in self.runs])
+        # only the objectives: the states went out block by block (the full result
+        # would build every bus's records again, on the plant's critical path)
+        stepper = self.stepper
+        objective, iae_v, iae_w = stepper.objectives()
+        gone, errors, reduced = stepper.failed, stepper.errors, stepper.reduced_steps
         finished, failed = [], []
         for index, run in enumerate(self.runs):
-            if result.failed[index]:
-                failed.append((run.run_id, result.errors[index] or "no convergence"))
+            if gone[index]:
+                failed.append((run.run_id, errors[index] or "no convergence"))
                 continue
             finished.append(objective_fields(
                 message_type, case, run_id=run.run_id, attempt=run.attempt, seed=run.seed,
-                parameters=run.parameters, objective=result.objective[index],
-                iae_v=result.iae_v[index], iae_w=result.iae_w[index], t_final=t_final,
-                dt=self.dt, n_steps=self.n_steps, changed_step=self.changed_step,
-                reduced_steps=result.reduced_steps[index]))
+                parameters=run.parameters, objective=objective[index], iae_v=iae_v[index],
+                iae_w=iae_w[index], t_final=t_final, dt=self.dt, n_steps=self.n_steps,
+                changed_step=self.changed_step, reduced_steps=reduced[index]))
         return finished, failed
 
 

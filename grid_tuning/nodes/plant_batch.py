@@ -151,9 +151,11 @@ class BatchServer:
         finally:
             self._goal_handle = self._sub = self._future = self._next = None
 
-    def _sub_batch(self, runs, n_steps: int, dt: float) -> SubBatch:
+    def _sub_batch(self, runs, n_steps: int, dt: float, ask: bool = False) -> SubBatch:
+        """A new sub-batch; ``ask``: its demand asked for before its stepper is set up."""
         self._batches += 1
-        return SubBatch.start(self._batches, runs, self._plant._case, n_steps, dt)
+        return SubBatch.start(self._batches, runs, self._plant._case, n_steps, dt,
+                              before_set_up=self._request if ask else None)
 
     async def _run_sub_batch(self, runs, following, n_steps: int, dt: float, t_final: float):
         """Integrate one sub-batch (``runs``), with the first block of demand of the
@@ -164,9 +166,10 @@ class BatchServer:
         plant = self._plant
         try:
             sub = (self._next if self._next is not None and self._next.runs == runs
-                   else self._sub_batch(runs, n_steps, dt))
+                   else self._sub_batch(runs, n_steps, dt, ask=True))
             self._next = None
             self._request(sub)  # first: the load node draws while the next one is set up
+            # (a no-op when asked for already: prefetched, or just above)
             self._next = self._sub_batch(following, n_steps, dt) if following else None
         except ValueError as exc:
             return RunBatch.Result(success=False, failure=RUN_FAULT,
@@ -215,7 +218,9 @@ class BatchServer:
         if sub is None or not sub.add_demand(msg):
             return  # a late block of an ended sub-batch, or another plant's
         if sub.ready() and float(self._plant.get_parameter("step_period").value) == 0.0:
-            self._plant.executor.create_task(self._advance)
+            # integrated here, in the callback: a task would cost another trip through the
+            # executor's wait set for every block (the plant is the critical path)
+            self._advance()
 
     def _advance(self, paced: bool = False) -> None:
         sub, handle = self._sub, self._goal_handle

@@ -42,6 +42,10 @@ def test_blocks_equal_simulate_batch_bitwise(case, blocks):
                                       getattr(ref, name)[:, 1:], name)
     assert res.seeds == [t.seed for t in trajs]
     assert list(res.reduced_steps) == list(ref.reduced_steps)
+    objective, iae_v, iae_w = st.objectives()  # the plant's lean path: the same bits
+    np.testing.assert_array_equal(objective, ref.objective)
+    np.testing.assert_array_equal(iae_v, ref.iae_v)
+    np.testing.assert_array_equal(iae_w, ref.iae_w)
 
 
 def test_one_scenario_failing_is_given_up_alone(case):
@@ -56,6 +60,9 @@ def test_one_scenario_failing_is_given_up_alone(case):
     assert list(st.failed) == [False, True, False] and "t = 4" in st.errors[1]
     res = st.result()
     assert np.isnan(res.objective[1])
+    objective, iae_v, _ = st.objectives()  # NaN where result has it, the others' bits
+    np.testing.assert_array_equal(objective, res.objective)
+    np.testing.assert_array_equal(iae_v, res.iae_v)
     for i in (0, 2):
         assert res.objective[i] == ps.simulate(case, params[i], trajs[i], t_final=10.0).objective
 
@@ -86,3 +93,5 @@ def test_bad_input_is_refused_naming_it(case):
         st.run(np.zeros((1, 11, 11)), np.zeros((1, 11, 11)))
     with pytest.raises(ValueError, match="not integrated yet"):
         st.result()
+    with pytest.raises(ValueError, match="not integrated yet"):
+        st.objectives()
