@@ -7,8 +7,10 @@ Prints, in one run and side by side:
   plant integrates sub-batches of batch_size runs in lock step with one message per block
   of steps_per_message steps), 1 and 2 workers, and 1 worker with other block lengths;
 - across network namespaces (root; grid_tuning.nodes.netns_lab): the tuner in one, each
-  worker in another, discovery and data over a veth bridge, UDP only; 1 and 2 workers,
-  and with 20 ms delay and 1 % loss (tc netem) where the kernel has it;
+  worker in another, discovery and data over a veth bridge, UDP only; 1 and 2 workers;
+  and 2 workers with 20 ms delay and 1 % loss on every frame, by tc netem where the kernel
+  has it and by the lab's user-space link (grid_tuning.nodes.link_emulator), which also
+  runs without delay to show its own cost;
 each path ``--repeat`` times (median and range), and checks that every objective equals
 the in-process one bit for bit. Workers are plant+load processes over localhost DDS, the
 tuner is this process. Targets (issue 14): chunks with 1 worker within 1.5x of in-process;
@@ -96,20 +98,23 @@ def paths(runs: int):
     return chunks
 
 
-def across_namespaces(specs, workers: int, t_final: float, netem: bool):
-    """(start-up, wall, equal to in-process, bytes received by the tuner) with the tuner and the
-    workers in their own network namespaces (the runs of ``specs`` must be the default
-    plan's screening, which the lab's tuner runs)."""
+#: (workers, link, delay [ms], loss [%]) of the rows across namespaces.
+LAB_ROWS = ((1, "bridge", 0, 0), (2, "bridge", 0, 0), (2, "bridge", 20, 1),
+            (2, "emulated", 0, 0), (2, "emulated", 20, 1))
+
+
+def across_namespaces(specs, workers: int, t_final: float, link: str, delay_ms: float,
+                      loss_percent: float):
+    """(start-up, wall, equal to in-process, bytes received by the tuner, frames the link
+    dropped) with the tuner and the workers in their own network namespaces (the runs of
+    ``specs`` must be the default plan's screening, which the lab's tuner runs)."""
     from domain_coordinator import domain_id
 
     from grid_tuning.nodes import netns_lab
     from grid_tuning.ros.launch import ProcessGroup
 
     hosts = ["tuner", *(f"w{i}" for i in range(workers))]
-    with domain_id() as domain, netns_lab.NetnsLab(hosts) as lab:
-        if netem:
-            for host in hosts:
-                lab.netem(host, 20, 1)
+    with domain_id() as domain, netns_lab.NetnsLab(hosts, link, delay_ms, loss_percent) as lab:
         nodes = [n for i in range(workers) for n in netns_lab.worker_nodes(lab, f"w{i}", i)]
         with ProcessGroup(nodes, env=lab.env(domain)):
             before = lab.bytes("tuner")[0]
@@ -122,7 +127,8 @@ def across_namespaces(specs, workers: int, t_final: float, netem: bool):
     expected = netns_lab.in_process_objectives(result["runs"], result["t_final"],
                                                result["dt"], quick=False)
     equal = [r["objective"] for r in result["runs"]] == expected
-    return result["discovery"], result["wall"], equal, received
+    return (result["discovery"], result["wall"], equal, received,
+            lab.link_counts.get("dropped"))
 
 
 def main() -> int:
@@ -151,23 +157,26 @@ def main() -> int:
         rows.append((name, startups, walls, equal))
     from grid_tuning.nodes import netns_lab
 
-    lab_reason = netns_lab.unavailable()
-    netem_reason = lab_reason or netns_lab.netem_unavailable()
-    crossed = {}
-    for workers, netem in ((1, False), (2, False), (2, True)) if not args.chunks_only else ():
-        name = (f"across namespaces, chunks, {workers} worker{'s' if workers > 1 else ''}"
-                + (", 20 ms + 1 % loss" if netem else ""))
-        if lab_reason or (netem and netem_reason):
-            print(f"{name}: skipped ({lab_reason or netem_reason})")
+    crossed, dropped = {}, {}
+    for workers, link, delay, loss in LAB_ROWS if not args.chunks_only else ():
+        name = (f"across namespaces, {'user-space link' if link == 'emulated' else 'chunks'}, "
+                f"{workers} worker{'s' if workers > 1 else ''}"
+                + (f", {delay} ms + {loss} % loss" if delay or loss else "")
+                + (" (tc netem)" if link == "bridge" and (delay or loss) else ""))
+        reason = netns_lab.link_unavailable(link, delay, loss)
+        if reason:
+            print(f"{name}: skipped ({reason})")
             continue
         startups, walls, equal = [], [], True
         for _ in range(args.repeat):
-            startup, wall, same, received = across_namespaces(specs, workers, args.t_final,
-                                                              netem)
+            startup, wall, same, received, lost = across_namespaces(
+                specs, workers, args.t_final, link, delay, loss)
             startups.append(startup)
             walls.append(wall)
             equal = equal and same
             crossed[name] = received
+            if lost is not None:
+                dropped.setdefault(name, []).append(lost)
         rows.append((name, startups, walls, equal))
     print(f"\n{len(specs)} screening runs of {args.t_final:g} s at dt = {args.dt:g} s "
           f"(seeds from seeds.base of config/experiment.toml); median of {args.repeat} "
@@ -183,7 +192,9 @@ def main() -> int:
               f"{1000 * wall / len(specs):13.1f} {wall / base:10.2f} {str(equal):>14}")
     for name, received in crossed.items():
         print(f"{name}: the tuner's interface received {received / 1e3:.0f} kB "
-              f"({received / len(specs):.0f} B per run)")
+              f"({received / len(specs):.0f} B per run)"
+              + (f"; the link dropped {', '.join(map(str, dropped[name]))} frames"
+                 if name in dropped else ""))
     one, two = (medians["ROS 2 nodes, chunks, 1 worker"],
                 medians["ROS 2 nodes, chunks, 2 workers"])
     print(f"\ntargets: chunks with 1 worker within 1.5x of in-process: {one / base:.2f}x; "

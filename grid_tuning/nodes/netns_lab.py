@@ -6,7 +6,10 @@ so processes in two hosts talk only over that link, as two machines on a LAN wou
 discovery by multicast over the link (``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``) and data
 over UDP (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``: Fast DDS would otherwise carry the data over
 shared memory between processes of one machine, whatever their network namespace). The
-interfaces' byte counters prove what crossed; :meth:`NetnsLab.netem` adds delay and loss.
+interfaces' byte counters prove what crossed. Delay and loss go on the link with ``tc netem``
+where the kernel has it, or (``link="emulated"``) the hosts' ``eth0`` are TAP devices joined
+by a switch in user space that delays and drops frames the same way
+(:mod:`grid_tuning.nodes.link_emulator`).
 
 ``python -m grid_tuning.nodes.netns_lab tuner ...`` is the tuner side of a lab run: it
 dispatches the quick plan's screening runs to the workers it hears and prints their
@@ -68,17 +71,44 @@ def netem_unavailable() -> str | None:
         subprocess.run(["ip", "netns", "del", probe], capture_output=True)
 
 
+#: The kinds of link a lab can have: the kernel's (veth pairs on a bridge, ``tc netem`` for
+#: delay and loss) or a user-space switch between TAP devices (delay and loss in the switch).
+LINKS = ("bridge", "emulated")
+
+
+def link_unavailable(link: str, delay_ms: float = 0.0, loss_percent: float = 0.0) -> str | None:
+    """Why a lab with that link (and delay or loss) cannot be made here (None: it can)."""
+    reason = unavailable()
+    if reason is None and link == "emulated":
+        from grid_tuning.nodes.link_emulator import tap_unavailable
+
+        reason = tap_unavailable()
+    elif reason is None and (delay_ms or loss_percent):
+        reason = netem_unavailable()
+    return reason
+
+
 class NetnsLab:
     """``NetnsLab(["tuner", "w0", "w1"])``: a context manager; the namespaces exist between
-    enter and exit. Host ``i`` has address ``10.231.0.<i + 1>``."""
+    enter and exit. Host ``i`` has address ``10.231.0.<i + 1>``. Every frame a host sends
+    is delayed ``delay_ms`` and lost with probability ``loss_percent`` / 100, on the
+    kernel's link by ``tc netem`` or on the ``"emulated"`` link by its switch."""
 
-    def __init__(self, hosts: list[str]):
+    def __init__(self, hosts: list[str], link: str = "bridge", delay_ms: float = 0.0,
+                 loss_percent: float = 0.0, seed: int = 0):
+        if link not in LINKS:
+            raise ValueError(f"link {link!r}: one of {', '.join(LINKS)}")
         tag = f"gt{os.getpid() % 100000}"
         self.hosts = list(hosts)
+        self.link, self.delay_ms, self.loss_percent, self.seed = link, delay_ms, loss_percent, seed
         self.namespaces = {host: f"{tag}-{host}" for host in hosts}
         self.hub = f"{tag}-hub"
+        self._tag = tag
         self.addresses = {host: f"{SUBNET}.{i + 1}" for i, host in enumerate(hosts)}
         self._made: list[str] = []
+        self._switch: subprocess.Popen | None = None
+        #: What the emulated link's switch did (frames, dropped, forwarded), after exit.
+        self.link_counts: dict[str, int] = {}
 
     def __enter__(self) -> NetnsLab:
         try:
@@ -92,26 +122,72 @@ class NetnsLab:
         self.destroy()
 
     def _create(self) -> None:
+        if self.link == "emulated":
+            self._create_emulated()
+            return
         _ip("netns", "add", self.hub)
         self._made.append(self.hub)
         _ip("-n", self.hub, "link", "add", "br0", "type", "bridge")
         _ip("-n", self.hub, "link", "set", "br0", "up")
         for i, host in enumerate(self.hosts):
-            ns = self.namespaces[host]
-            _ip("netns", "add", ns)
-            self._made.append(ns)
-            _ip("-n", ns, "link", "set", "lo", "up")
+            ns = self._add_namespace(host)
             # the pair is made inside the host's namespace, its peer moved to the hub
             _ip("-n", ns, "link", "add", "eth0", "type", "veth", "peer", "name", f"p{i}")
             _ip("-n", ns, "link", "set", f"p{i}", "netns", self.hub)
             _ip("-n", self.hub, "link", "set", f"p{i}", "master", "br0")
             _ip("-n", self.hub, "link", "set", f"p{i}", "up")
-            _ip("-n", ns, "addr", "add", f"{self.addresses[host]}/24", "dev", "eth0")
-            _ip("-n", ns, "link", "set", "eth0", "up")
-            # discovery's multicast leaves through the link (there is no default route)
-            _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", "eth0")
+            self._address(host)
+            if self.delay_ms or self.loss_percent:
+                subprocess.run([*self.prefix(host), "tc", "qdisc", "replace", "dev", "eth0",
+                                "root", "netem", "delay", f"{self.delay_ms:g}ms", "loss",
+                                f"{self.loss_percent:g}%"],
+                               check=True, capture_output=True, text=True)
+
+    def _create_emulated(self) -> None:
+        from grid_tuning.nodes.link_emulator import open_tap
+
+        taps: list[int] = []
+        try:
+            for i, host in enumerate(self.hosts):
+                ns = self._add_namespace(host)
+                # made here (the switch holds its descriptor), then moved into the host
+                name = f"{self._tag}t{i}"
+                taps.append(open_tap(name))
+                _ip("link", "set", name, "netns", ns)
+                _ip("-n", ns, "link", "set", name, "name", "eth0")
+                self._address(host)
+            self._switch = subprocess.Popen(
+                [sys.executable, "-m", "grid_tuning.nodes.link_emulator",
+                 "--delay-ms", f"{self.delay_ms:g}", "--loss-percent",
+                 f"{self.loss_percent:g}", "--seed", str(self.seed), *map(str, taps)],
+                pass_fds=taps, stdout=subprocess.PIPE, text=True)
+            if self._switch.stdout.readline().strip() != "ready":
+                raise RuntimeError("the lab's link emulator did not start")
+        finally:
+            for fd in taps:  # the switch's copies keep the devices
+                os.close(fd)
+
+    def _add_namespace(self, host: str) -> str:
+        ns = self.namespaces[host]
+        _ip("netns", "add", ns)
+        self._made.append(ns)
+        _ip("-n", ns, "link", "set", "lo", "up")
+        return ns
+
+    def _address(self, host: str) -> None:
+        ns = self.namespaces[host]
+        _ip("-n", ns, "addr", "add", f"{self.addresses[host]}/24", "dev", "eth0")
+        _ip("-n", ns, "link", "set", "eth0", "up")
+        # discovery's multicast leaves through the link (there is no default route)
+        _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", "eth0")
 
     def destroy(self) -> None:
+        if self._switch is not None:
+            self._switch.terminate()
+            out, _ = self._switch.communicate(timeout=10)
+            if out.strip():
+                self.link_counts = json.loads(out.strip().splitlines()[-1])
+            self._switch = None
         for ns in reversed(self._made):
             subprocess.run(["ip", "netns", "del", ns], capture_output=True)
         self._made.clear()
@@ -126,12 +202,6 @@ class NetnsLab:
                               "eth0"], check=True, capture_output=True, text=True).stdout
         stats = json.loads(out)[0]["stats64"]
         return int(stats["rx"]["bytes"]), int(stats["tx"]["bytes"])
-
-    def netem(self, host: str, delay_ms: float, loss_percent: float) -> None:
-        """Delay and loss on everything ``host`` sends (``tc netem``)."""
-        subprocess.run([*self.prefix(host), "tc", "qdisc", "replace", "dev", "eth0", "root",
-                        "netem", "delay", f"{delay_ms:g}ms", "loss", f"{loss_percent:g}%"],
-                       check=True, capture_output=True, text=True)
 
     def env(self, domain_id: int, static_peers: bool = False) -> dict[str, str]:
         """The environment of the lab's ROS processes: discovery by multicast over the

@@ -5,7 +5,8 @@ Discovery crosses the link by multicast (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET) a
 by UDP only (FASTDDS_BUILTIN_TRANSPORTS=UDPv4: no shared memory between the processes of this
 one machine); the tuner's interface counters show the states really crossed. The objectives
 must equal the in-process ones bit for bit (lock step), a worker killed in its namespace is
-survived, and so is a link with 20 ms delay and 1 % loss (tc netem).
+survived, and so is a link with 20 ms delay and 1 % loss (tc netem, or the lab's user-space
+link where the kernel has no sch_netem).
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from grid_tuning.ros.launch import ProcessGroup
 
 REASON = netns_lab.unavailable()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
-NETEM_REASON = REASON or netns_lab.netem_unavailable()
 
 #: Bytes of one PlantStateBatch state of one run and step: 14 buses x 2 + 5 machines x 4
 #: doubles; the tuner gathers one trace, so every state crosses the link to it.
@@ -87,11 +87,21 @@ def test_a_worker_killed_in_its_namespace_is_survived(lab):
                if r["run_id"] in repeated)
 
 
-@pytest.mark.skipif(NETEM_REASON is not None, reason=NETEM_REASON or "")
-def test_under_20_ms_delay_and_1_percent_loss(lab):
-    for host in lab.hosts:
-        lab.netem(host, 20, 1)
-    with _workers(lab):
-        result = _tuner(lab, "--runs", "8", "--workers", "2", "--trace-bus", "1")
+@pytest.mark.parametrize("link", ["bridge", "emulated"],
+                         ids=["tc-netem", "user-space-link"])
+def test_under_20_ms_delay_and_1_percent_loss(ros_domain_id, tmp_path, link):
+    """Every frame any host sends is delayed 20 ms and lost with probability 1 %: by
+    ``tc netem`` on the veth bridge where the kernel has it, and by the lab's user-space
+    switch between TAP devices (which this machine's kernel, without sch_netem, needs)."""
+    reason = netns_lab.link_unavailable(link, 20, 1)
+    if reason is not None:
+        pytest.skip(reason)
+    with netns_lab.NetnsLab(["tuner", "w0", "w1"], link=link, delay_ms=20,
+                            loss_percent=1) as lab:
+        lab.domain_id, lab.log_dir = ros_domain_id, str(tmp_path / "logs")
+        with _workers(lab):
+            result = _tuner(lab, "--runs", "8", "--workers", "2", "--trace-bus", "1")
     _check_equal_in_process(result)
     assert result["traced_states"] == 8 * (round(result["t_final"] / result["dt"]) + 1)
+    if link == "emulated":  # the loss was real: frames were dropped on the way
+        assert lab.link_counts["dropped"] > 0
