@@ -78,10 +78,17 @@ def distributed(specs, workers: int, t_final: float, dt: float, chunk_runs: int 
                 Parameter("chunk_runs", value=chunk_runs)])
             session.executor.add_node(tuner)
             dispatcher = tuner.make_dispatcher(session.executor)
-            dispatcher.wait_for_workers(workers)
-            ready = time.perf_counter()
-            outcomes = dispatcher.run("screening", specs)
-            done = time.perf_counter()
+            try:
+                dispatcher.wait_for_workers(workers)
+                ready = time.perf_counter()
+                outcomes = dispatcher.run("screening", specs)
+                done = time.perf_counter()
+            finally:
+                # before the session's context ends: Fast DDS hung (a timer's unregistering
+                # waiting for the participant's event thread) when the action clients were
+                # left to be destroyed at interpreter exit
+                dispatcher.destroy()
+                tuner.destroy_node()
     return ready - started, done - ready, np.array([o.objective for o in outcomes])
 
 
