@@ -107,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     from grid_tuning.experiment.outputs import run_experiment_to
     from grid_tuning.ros.launch import forward_signals_to_exception
 
+    runner = None
     try:
         config = load_config(node.get_parameter("config").value or None,
                              quick=bool(node.get_parameter("quick").value))
@@ -128,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         node.get_logger().error(str(exc))
         return 2
     finally:
+        if runner is not None:  # its action clients before the context: Fast DDS could
+            runner.destroy()    # hang at exit destroying them after it (seen in a bench)
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
