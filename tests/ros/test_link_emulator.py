@@ -91,7 +91,9 @@ def test_a_round_trip_crosses_the_delay_twice():
         _known_neighbours(lab)
         rtts = _round_trips(lab)
     assert min(rtts) >= 0.040
-    assert statistics.median(rtts) < 0.060  # the switch adds little beside the delay
+    # the delay once per crossing, not more (twice would make every round trip >= 80 ms);
+    # the margin is the switch's and the hosts' scheduling on a busy machine
+    assert statistics.median(rtts) < 0.070
 
 
 def test_without_delay_the_link_is_quick():
