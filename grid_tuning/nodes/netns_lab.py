@@ -184,7 +184,11 @@ class NetnsLab:
     def destroy(self) -> None:
         if self._switch is not None:
             self._switch.terminate()
-            out, _ = self._switch.communicate(timeout=10)
+            try:
+                out, _ = self._switch.communicate(timeout=10)
+            except subprocess.TimeoutExpired:  # the namespaces go all the same
+                self._switch.kill()
+                out, _ = self._switch.communicate()
             if out.strip():
                 self.link_counts = json.loads(out.strip().splitlines()[-1])
             self._switch = None
