@@ -14,7 +14,7 @@ does when ``ros2 bag play --clock`` loops (rclpy's clocks accept such jumps).
 
 from __future__ import annotations
 
-from grid_tuning.nodes import common
+from grid_tuning.nodes import common, node_parameters
 
 try:
     from rclpy.node import Node
@@ -39,7 +39,7 @@ class ClockBridge(Node):
         from rcl_interfaces.msg import ParameterType
         from rosgraph_msgs.msg import Clock
 
-        self.declare_parameter("source", worker_clock("0"), common.descriptor(
+        self.declare_parameter("source", worker_clock("0"), node_parameters.descriptor(
             "the clock topic republished on /clock, e.g. /worker_0/clock",
             ParameterType.PARAMETER_STRING, read_only=True))
         source = self.get_parameter("source").value

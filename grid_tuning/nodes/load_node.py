@@ -24,7 +24,7 @@ the request: the trend of eq. (19) turns back every trend_period seconds,
 
 from __future__ import annotations
 
-from grid_tuning.nodes import common
+from grid_tuning.nodes import common, node_parameters
 
 try:
     from rclpy.node import Node
@@ -53,31 +53,35 @@ class LoadNode(Node):
         import power_sim
 
         self._power_sim = power_sim
-        self.declare_parameter("case", "ieee14", common.descriptor(
+        self.declare_parameter("case", "ieee14", node_parameters.descriptor(
             "case file name or path (power_sim/cases)", ParameterType.PARAMETER_STRING,
             read_only=True))
         self._case = power_sim.load_case(self.get_parameter("case").value)
         defaults = power_sim.LoadModel()
-        common.accept_integers_for_doubles(
+        node_parameters.accept_integers_for_doubles(
             self, ["penetration", "slope_max", "ou_time_constant", "noise_hold", "trend_period"])
         ranges = power_sim.loads.PARAMETER_RANGES
-        self.declare_parameter("penetration", float(defaults.penetration), common.float_descriptor(
-            "stochastic penetration λ of every load, eq. (18) [-]", *ranges["penetration"]))
-        self.declare_parameter("slope_max", float(defaults.slope_max), common.float_descriptor(
-            "bound m_max of the uniform trend slope m, eq. (19) [1/s]", *ranges["slope_max"]))
-        common.declare_model_options(self, self._case, _READINGS)
+        self.declare_parameter("penetration", float(defaults.penetration),
+                               node_parameters.float_descriptor(
+                                   "stochastic penetration λ of every load, eq. (18) [-]",
+                                   *ranges["penetration"]))
+        self.declare_parameter("slope_max", float(defaults.slope_max),
+                               node_parameters.float_descriptor(
+                                   "bound m_max of the uniform trend slope m, eq. (19) [1/s]",
+                                   *ranges["slope_max"]))
+        node_parameters.declare_model_options(self, self._case, _READINGS)
         self.declare_parameter("ou_time_constant", float(defaults.tau),
-                               common.float_descriptor(
+                               node_parameters.float_descriptor(
                                    "correlation time of the Ornstein-Uhlenbeck noise [s]",
                                    *ranges["tau"]))
-        self.declare_parameter("trend_period", 30.0, common.float_descriptor(
+        self.declare_parameter("trend_period", 30.0, node_parameters.float_descriptor(
             "a run without horizon: seconds after which the trend of eq. (19) turns back "
             "(so the load stays within what an episode of that horizon covers) [s]",
             1e-3, 1e6))
-        self.declare_parameter("deterministic", False, common.descriptor(
+        self.declare_parameter("deterministic", False, node_parameters.descriptor(
             "switch noise and trend off (the run stays at equilibrium)",
             ParameterType.PARAMETER_BOOL))
-        common.reject_unknown_overrides(self)
+        node_parameters.reject_unknown_overrides(self)
         self.add_on_set_parameters_callback(self._validate)
         self._model = self._load_model()
         self.add_post_set_parameters_callback(lambda _: setattr(self, "_model",

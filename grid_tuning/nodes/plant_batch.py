@@ -20,7 +20,7 @@ from __future__ import annotations
 import time
 
 from grid_tuning.experiment.runners import BATCH_STEPS
-from grid_tuning.nodes import common, plant_parameters
+from grid_tuning.nodes import common, node_parameters, plant_parameters
 from grid_tuning.nodes.batch_core import SubBatch, plan_chunk, state_message
 
 try:
@@ -39,10 +39,10 @@ FEEDBACK_PERIOD = 0.25
 
 def declare_parameters(node) -> None:
     """The batch parameters of the plant (before its check of unknown overrides)."""
-    node.declare_parameter("batch_size", 32, common.integer_descriptor(
+    node.declare_parameter("batch_size", 32, node_parameters.integer_descriptor(
         "most runs of a chunk integrated together (a longer chunk runs in sub-batches, each "
         "reported as it finishes) [-]", 1, 4096))
-    node.declare_parameter("steps_per_message", 50, common.integer_descriptor(
+    node.declare_parameter("steps_per_message", 50, node_parameters.integer_descriptor(
         "steps of every run carried by one load_demands / plant_states message of a chunk "
         "[-]", 1, common.DEMAND_BLOCK))
 

@@ -39,7 +39,7 @@ and ``run_batch`` (:mod:`.plant_batch`): a chunk of runs integrated together.
 
 from __future__ import annotations
 
-from grid_tuning.nodes import common, plant_batch, plant_episode, plant_parameters
+from grid_tuning.nodes import common, node_parameters, plant_batch, plant_episode, plant_parameters
 from power_sim import profiles
 
 try:  # rclpy only in this glue layer; the module still imports for documentation tools
@@ -60,19 +60,19 @@ class PlantNode(Node):
         import power_sim
 
         self._power_sim = power_sim
-        self.declare_parameter("case", "ieee14", common.descriptor(
+        self.declare_parameter("case", "ieee14", node_parameters.descriptor(
             "case file name or path of the simulated network (power_sim/cases)",
             ParameterType.PARAMETER_STRING, read_only=True))
         self._file_case = power_sim.load_case(self.get_parameter("case").value)
         self._readings = profiles.case_option_names(self._file_case)
-        common.declare_model_options(self, self._file_case, self._readings)
+        node_parameters.declare_model_options(self, self._file_case, self._readings)
         self._case = self._case_with_readings()
         self._specs = self._case.controller_parameters()
         self._bus_ids = [int(b) for b in self._case.bus_ids]
         self._machine_buses = [int(b) for b in self._case.machine_buses]
         plant_parameters.declare(self, self._specs)
         plant_batch.declare_parameters(self)
-        common.reject_unknown_overrides(self)
+        node_parameters.reject_unknown_overrides(self)
         if self.get_parameter("retune_setpoints").value not in power_sim.SETPOINT_RULES:
             raise ValueError(f"retune_setpoints = {self.get_parameter('retune_setpoints').value!r}"
                              f" is not one of {', '.join(power_sim.SETPOINT_RULES)}")

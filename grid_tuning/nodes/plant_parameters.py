@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import power_sim
-from grid_tuning.nodes import common, plant_live
+from grid_tuning.nodes import node_parameters, plant_live
 from power_sim import grid, profiles
 
 #: The parameters that make the time grid of an episode (power_sim.step_count).
@@ -25,28 +25,28 @@ def declare(node, specs) -> None:
     retuning rule."""
     from rcl_interfaces.msg import ParameterType
 
-    common.accept_integers_for_doubles(
+    node_parameters.accept_integers_for_doubles(
         node, [*specs, "dt", "t_final", "demand_timeout", "step_period", "window"])
     for name, spec in specs.items():
-        node.declare_parameter(name, float(spec.default), common.float_descriptor(
+        node.declare_parameter(name, float(spec.default), node_parameters.float_descriptor(
             f"{spec.description} [{spec.unit}]", spec.low, spec.high))
-    node.declare_parameter("dt", 0.2, common.float_descriptor(
+    node.declare_parameter("dt", 0.2, node_parameters.float_descriptor(
         "integration step of the implicit trapezoidal rule [s]", *grid.DT_RANGE))
-    node.declare_parameter("t_final", 30.0, common.float_descriptor(
+    node.declare_parameter("t_final", 30.0, node_parameters.float_descriptor(
         "horizon of an episode, a whole multiple of dt; 0 = run until the goal is "
         "cancelled [s]", 0.0, grid.T_FINAL_RANGE[1]))
-    node.declare_parameter("max_steps", grid.MAX_STEPS, common.integer_descriptor(
+    node.declare_parameter("max_steps", grid.MAX_STEPS, node_parameters.integer_descriptor(
         "most steps t_final / dt of an episode (every state is kept) [-]",
         *grid.MAX_STEPS_RANGE))
-    node.declare_parameter("window", 0.0, common.float_descriptor(
+    node.declare_parameter("window", 0.0, node_parameters.float_descriptor(
         "length of the windows of the window objective (eq. (20) per window on "
         "window_objective; a whole multiple of dt; 0 = none) [s]", 0.0, 86400.0))
-    node.declare_parameter("demand_timeout", 10.0, common.float_descriptor(
+    node.declare_parameter("demand_timeout", 10.0, node_parameters.float_descriptor(
         "longest wait for a load sample before the episode fails [s]", 0.01, 3600.0))
-    node.declare_parameter("step_period", 0.0, common.float_descriptor(
+    node.declare_parameter("step_period", 0.0, node_parameters.float_descriptor(
         "wall-clock time per step, for live demos and retuning (0 = as fast as possible) "
         "[s]", 0.0, 10.0))
-    node.declare_parameter("retune_setpoints", "keep", common.descriptor(
+    node.declare_parameter("retune_setpoints", "keep", node_parameters.descriptor(
         "what a live change of a gain does to the AVR reference: keep (VREF unchanged, "
         "the voltage moves) or reschedule (VREF for the scheduled voltage under the new "
         "gain: bumpless)", ParameterType.PARAMETER_STRING,

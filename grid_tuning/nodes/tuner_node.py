@@ -12,7 +12,7 @@ Parameters: ``config``, ``out``, ``quick``, ``workers``, ``episode_timeout``,
 from __future__ import annotations
 
 from grid_tuning.experiment.runs import RunFailed
-from grid_tuning.nodes import common
+from grid_tuning.nodes import common, node_parameters
 from grid_tuning.nodes.dispatcher import EpisodeDispatcher
 
 try:
@@ -29,30 +29,30 @@ class TunerNode(Node):
         from grid_tuning_msgs.msg import ExperimentProgress
         from rcl_interfaces.msg import ParameterType
 
-        self.declare_parameter("config", "", common.descriptor(
+        self.declare_parameter("config", "", node_parameters.descriptor(
             "experiment configuration file (TOML); empty = the shipped default",
             ParameterType.PARAMETER_STRING, read_only=True))
-        self.declare_parameter("out", "", common.descriptor(
+        self.declare_parameter("out", "", node_parameters.descriptor(
             "output directory for report, figures, results.json (empty = runs/<timestamp>)",
             ParameterType.PARAMETER_STRING, read_only=True))
-        self.declare_parameter("quick", False, common.descriptor(
+        self.declare_parameter("quick", False, node_parameters.descriptor(
             "run the reduced plan (2^3 screening, 3^2 surface, 10 s horizon)",
             ParameterType.PARAMETER_BOOL, read_only=True))
-        self.declare_parameter("workers", 1, common.descriptor(
+        self.declare_parameter("workers", 1, node_parameters.descriptor(
             "plant workers to wait for before starting", ParameterType.PARAMETER_INTEGER))
-        self.declare_parameter("episode_timeout", 60.0, common.float_descriptor(
+        self.declare_parameter("episode_timeout", 60.0, node_parameters.float_descriptor(
             "a worker silent this long is considered dead and its run goes elsewhere [s]",
             0.1, 3600.0))
-        self.declare_parameter("heartbeat_timeout", 5.0, common.float_descriptor(
+        self.declare_parameter("heartbeat_timeout", 5.0, node_parameters.float_descriptor(
             "a worker whose plant or load node sends no heartbeat this long is not counted "
             "on (its run goes elsewhere) until it beats again [s]", 0.1, 3600.0))
-        self.declare_parameter("discovery_timeout", 30.0, common.float_descriptor(
+        self.declare_parameter("discovery_timeout", 30.0, node_parameters.float_descriptor(
             "longest wait for the plant workers to appear, or for one to be left [s]",
             0.1, 3600.0))
-        self.declare_parameter("max_attempts", 5, common.descriptor(
+        self.declare_parameter("max_attempts", 5, node_parameters.descriptor(
             "attempts of a run (repeated after a worker failure or a parameter change "
             "mid-run) before the experiment fails", ParameterType.PARAMETER_INTEGER))
-        self.declare_parameter("chunk_runs", 0, common.integer_descriptor(
+        self.declare_parameter("chunk_runs", 0, node_parameters.integer_descriptor(
             "most runs sent to a worker in one run_batch goal (a free worker gets its share "
             "of what is left, so chunks shrink toward the end of a phase); 0 = one "
             "run_episode goal per run [-]", 0, 100_000))
