@@ -6,15 +6,8 @@ Pure (no rclpy): :class:`BagWriter`, :func:`inspect_bag`, :func:`read_messages`,
 ``python -m grid_tuning.recording.recorder_node``. Command line: :mod:`grid_tuning.cli.recording`.
 """
 
-from grid_tuning.recording.reader import (
-    BagError,
-    BagInfo,
-    RawMessage,
-    TopicInfo,
-    inspect_bag,
-    iter_raw_messages,
-    read_messages,
-)
+from grid_tuning.recording.bag_info import BagError, BagInfo, RawMessage, TopicInfo
+from grid_tuning.recording.reader import inspect_bag, iter_raw_messages, read_messages
 from grid_tuning.recording.writer import BagWriter
 
 __all__ = ["BagError", "BagInfo", "BagWriter", "RawMessage", "Recorder", "TopicInfo",
