@@ -4,8 +4,8 @@
 bridge in a hub namespace and an address of 10.231.0.0/24 that exists only inside the lab,
 so processes in two hosts talk only over that link, as two machines on a LAN would: DDS
 discovery by multicast over the link (``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``) and data
-over UDP (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``: Fast DDS would otherwise carry the data over
-shared memory between processes of one machine, whatever their network namespace). The
+over UDP only (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``: nothing can take the shared memory the
+namespaces share; with the default transports the data crossed the link all the same). The
 interfaces' byte counters prove what crossed. Delay and loss go on the link with ``tc netem``
 where the kernel has it, or (``link="emulated"``) the hosts' ``eth0`` are TAP devices joined
 by a switch in user space that delays and drops frames the same way

@@ -2,8 +2,8 @@
 namespace, joined by a bridge, addresses that exist only inside them (grid_tuning.nodes.netns_lab).
 
 Discovery crosses the link by multicast (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET) and the data
-by UDP only (FASTDDS_BUILTIN_TRANSPORTS=UDPv4: no shared memory between the processes of this
-one machine); the tuner's interface counters show the states really crossed. The objectives
+by UDP only (FASTDDS_BUILTIN_TRANSPORTS=UDPv4: nothing through the shared memory the
+namespaces share); the tuner's interface counters show the states really crossed. The objectives
 must equal the in-process ones bit for bit (lock step), a worker killed in its namespace is
 survived, and so is a link with 20 ms delay and 1 % loss (tc netem, or the lab's user-space
 link where the kernel has no sch_netem).
