@@ -106,7 +106,11 @@ class Switch:
                 now = time.monotonic()
                 wait = min(0.2, self._pending[0][0] - now) if self._pending else 0.2
                 for key, _ in selector.select(max(0.0, wait)):
-                    self._receive(key.fd)
+                    try:
+                        self._receive(key.fd)
+                    except OSError:  # the host's device is gone (its namespace deleted)
+                        selector.unregister(key.fd)
+                        self.ports.remove(key.fd)
                 self._deliver(time.monotonic())
 
 

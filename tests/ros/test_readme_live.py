@@ -84,6 +84,8 @@ def test_the_live_retuning_section_runs_as_written(ros_domain_id, tmp_path):
     finally:
         for process in jobs:
             interrupt(process)
+        for log in sorted(tmp_path.glob("job*.log")):  # shown by pytest if the test failed
+            print(f"== {log.name}", *log.read_text().splitlines()[-15:], sep="\n")
     assert "f = " in outputs["gridtune episode"].stdout
     cycles = re.search(r"--max-cycles (\d+)", " ".join(readme_commands())).group(1)
     assert f"stopped: {cycles} cycles done" in outputs["gridtune tune-live"].stdout
