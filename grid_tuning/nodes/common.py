@@ -1,6 +1,6 @@
-"""What the nodes share: topic names, QoS profiles, heartbeats, ``main`` plumbing, and which
-settings of an experiment plan go to the plant and load nodes (their parameter declarations
-and checks: :mod:`.node_parameters`)."""
+"""What the nodes share: topic names, QoS profiles, ``main`` plumbing, and which settings of
+an experiment plan go to the plant and load nodes (their parameter declarations and checks:
+:mod:`.node_parameters`; their heartbeats: :mod:`grid_tuning.ros.heartbeat`)."""
 
 from __future__ import annotations
 
@@ -28,10 +28,6 @@ BATCH_ACTION = "run_batch"
 BATCH_DEMAND_REQUEST_TOPIC = "batch_demand_request"
 LOAD_DEMANDS_TOPIC = "load_demands"
 PLANT_STATES_TOPIC = "plant_states"
-#: Every plant and load node says it is alive here (hidden: not recorded by default).
-HEARTBEAT_TOPIC = "/_heartbeat"
-#: Heartbeat period [s]: a node whose executor stops turning (hung, stopped) falls silent.
-HEARTBEAT_PERIOD = 0.25
 
 #: The plant asks for its load samples in blocks of this many steps (a whole 30 s episode
 #: at dt = 0.2 s is one block), the next block when half of the last one is used.
@@ -87,31 +83,6 @@ def float_array(values):
     out = array.array("d")
     out.frombytes(memoryview(np.ascontiguousarray(values, dtype=np.float64)).cast("B"))
     return out
-
-
-def heartbeat_qos(depth: int = 1):
-    """Reliable: a beat dropped by a full shared-memory port (a starved reader) is
-    repaired, so silence means the node, not the transport."""
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_LAST)
-
-
-def start_heartbeat(node):
-    """Publish ``std_msgs/Header`` on :data:`HEARTBEAT_TOPIC` every :data:`HEARTBEAT_PERIOD`
-    from ``node``'s executor: ``frame_id`` the node's full name, ``stamp`` the wall time it
-    started (the same in every beat of this process, another after a restart). Liveness
-    from a timer of the node's own executor, not from the ROS graph: a node that hung and
-    came back is heard again, and a dead one is silent at once (its name and endpoints can
-    linger in the graph until the DDS lease expires, or not come back after a long stop)."""
-    from std_msgs.msg import Header
-
-    publisher = node.create_publisher(Header, HEARTBEAT_TOPIC, heartbeat_qos())
-    beat = Header(stamp=node.get_clock().now().to_msg(),
-                  frame_id=node.get_fully_qualified_name())
-    publisher.publish(beat)
-    return node.create_timer(HEARTBEAT_PERIOD, lambda: publisher.publish(beat))
 
 
 def reliable_qos(depth: int = 100):

@@ -25,6 +25,7 @@ the request: the trend of eq. (19) turns back every trend_period seconds,
 from __future__ import annotations
 
 from grid_tuning.nodes import common, node_parameters
+from grid_tuning.ros import heartbeat
 
 try:
     from rclpy.node import Node
@@ -99,7 +100,7 @@ class LoadNode(Node):
         self.create_subscription(BatchDemandRequest, common.BATCH_DEMAND_REQUEST_TOPIC,
                                  self._on_batch_request, common.reliable_qos())
         self._batch_streams: dict[tuple, list] = {}  # a batch's key -> its runs' streams
-        self._heartbeat = common.start_heartbeat(self)
+        self._heartbeat = heartbeat.start_heartbeat(self)
         self.get_logger().info(f"load ready: {self._model}")
 
     def _load_model(self, overrides: dict | None = None):

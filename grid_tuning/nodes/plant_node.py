@@ -40,6 +40,7 @@ and ``run_batch`` (:mod:`.plant_batch`): a chunk of runs integrated together.
 from __future__ import annotations
 
 from grid_tuning.nodes import common, node_parameters, plant_batch, plant_episode, plant_parameters
+from grid_tuning.ros import heartbeat
 from power_sim import profiles
 
 try:  # rclpy only in this glue layer; the module still imports for documentation tools
@@ -94,7 +95,7 @@ class PlantNode(Node):
         self._episodes = plant_episode.EpisodeServer(self, RESULT_TIMEOUT)
         self._publish_info()
         self._batch = plant_batch.BatchServer(self, RESULT_TIMEOUT)
-        self._heartbeat = common.start_heartbeat(self)
+        self._heartbeat = heartbeat.start_heartbeat(self)
         self.get_logger().info(
             f"plant ready: case {self._case.name}, machines at buses "
             f"{[int(b) for b in self._case.machine_buses]}, parameters "

@@ -4,6 +4,9 @@ filled, and what the log holds stated exactly.
 - The recorder writes ``experiment.mcap``. If it dies, :meth:`RecordingKeeper.replace`
   starts a new one writing the next segment (``experiment_1.mcap`` ...; at most
   ``restarts`` times) and waits until it hears every topic before the dispatch goes on.
+  One that hangs (its heartbeat silent for :data:`HUNG_AFTER` while its process lives:
+  stopped, deadlocked) is killed, and so replaced the same way
+  (:meth:`RecordingKeeper.hung`).
   The plan and the accepted attempts travel on a latched topic, so every segment has them.
 - At the end (:meth:`RecordingKeeper.finish`) the recorder is stopped first (the workers are
   still up) and the log is checked: every accepted run must have all its states under its
@@ -16,6 +19,7 @@ filled, and what the log holds stated exactly.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -28,6 +32,11 @@ REPAIR_ROUNDS = 2
 #: Seconds to wait for a dead recorder's participant to leave the graph (Fast DDS's own
 #: default lease is 20 s, should a user's profile restore it).
 STALE_TIMEOUT = 25.0
+#: Seconds of heartbeat silence after which a live recorder counts as hung. Longer than a
+#: worker's heartbeat timeout: killing the recorder spends one of its restarts, and one
+#: that is only starved of CPU catches up (tests/experiment/test_fault_matrix.py, the CPU
+#: hog); a stopped one would lose what overflows its writers' histories meanwhile.
+HUNG_AFTER = 10.0
 
 
 class RecordingKeeper:
@@ -50,6 +59,32 @@ class RecordingKeeper:
         self.rerecorded: list[int] = []
         self.mismatches: list[str] = []
         self.summary: dict = {}
+        self._last_beat: float | None = None  # monotonic time of the recorder's last beat
+        from std_msgs.msg import Header
+
+        from grid_tuning.ros.heartbeat import HEARTBEAT_TOPIC, heartbeat_qos
+
+        self._beats = node.create_subscription(Header, HEARTBEAT_TOPIC, self._on_beat,
+                                               heartbeat_qos(256))
+
+    def _on_beat(self, beat) -> None:
+        if beat.frame_id == self.process.name:
+            self._last_beat = time.monotonic()
+
+    def hung(self) -> str | None:
+        """Why the recorder counts as hung (its process lives, its heartbeat was heard and
+        has been silent for :data:`HUNG_AFTER`), or None."""
+        if not self.alive or self._last_beat is None:
+            return None
+        silent = time.monotonic() - self._last_beat
+        if silent < HUNG_AFTER:
+            return None
+        return f"{self.process.name} hung (no heartbeat for {silent:.1f} s while its process lived)"
+
+    def kill_hung(self) -> None:
+        """Kill the hung recorder (its death is then handled as any other: :meth:`replace`)."""
+        self.process.process.kill()
+        self.process.process.wait()
 
     @property
     def alive(self) -> bool:
@@ -95,6 +130,7 @@ class RecordingKeeper:
     def _start_next(self) -> Path:
         self._stale |= {bytes(info.endpoint_gid) for topic in self._topics
                         for info in self._subscriptions(topic)}
+        self._last_beat = None  # the successor is watched once it is heard
         path = segment_path(self._first, len(self.segments))
         argv = list(self.process.argv)
         argv[argv.index(str(self.segments[-1]))] = str(path)

@@ -5,7 +5,8 @@ A dead plant or load node fails its worker: the dispatcher is told
 repeated elsewhere without waiting for any timeout, and the node is started again, at most
 ``restarts`` times per worker; the restarted node is used once it is heard. A dead recorder
 is replaced by one writing the next segment of the log
-(:class:`~grid_tuning.nodes.recording_keeper.RecordingKeeper`). Every event is kept in
+(:class:`~grid_tuning.nodes.recording_keeper.RecordingKeeper`), and so is a hung one, once
+killed. Every event is kept in
 :attr:`Supervisor.events` for the summary and the report.
 """
 
@@ -31,6 +32,10 @@ class Supervisor:
         self.events: list[str] = []
 
     def __call__(self) -> None:
+        hung = self._keeper.hung() if self._keeper is not None else None
+        if hung:
+            self._keeper.kill_hung()  # its death follows below, as any recorder's
+            self._note(f"{hung}: killed")
         for node in self._group.died():
             death = self._group.describe_death(node, tail_lines=0)
             if node.log_path:

@@ -6,7 +6,7 @@ ROS graph (a SIGKILLed node's name lingers until its DDS lease expires; a node s
 longer than the lease may never reappear in the graph although it works again). It comes
 from what the nodes do:
 
-- their heartbeats (:func:`grid_tuning.nodes.common.start_heartbeat`, from their own
+- their heartbeats (:func:`grid_tuning.ros.heartbeat.start_heartbeat`, from their own
   executors): a worker is *heard* while both nodes beat within ``heartbeat_timeout``; the
   stamp in a beat tells one process of a node from the next (a restart), and two stamps
   alternating under one name are two processes with the same name;
@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 from grid_tuning.experiment.runs import RunSpec
 from grid_tuning.nodes import common
+from grid_tuning.ros import heartbeat
 
 #: The two nodes of a worker, by their name under the worker's namespace.
 MEMBERS = ("plant", "load")
@@ -116,7 +117,7 @@ class WorkerPool:
         self.duplicates: dict[str, set] = {}  # node name -> stamps of its processes
         self._history: dict[str, list] = {}  # node name -> stamps seen, in order
         self._subscription = node.create_subscription(
-            Header, common.HEARTBEAT_TOPIC, self._on_heartbeat, common.heartbeat_qos(256))
+            Header, heartbeat.HEARTBEAT_TOPIC, self._on_heartbeat, heartbeat.heartbeat_qos(256))
         for namespace in sorted(namespaces or ()):
             self._add(namespace)
 

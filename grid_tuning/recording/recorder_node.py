@@ -111,6 +111,7 @@ def run_recorder(
     from rclpy.signals import SignalHandlerOptions
 
     from grid_tuning.recording.recorder import METADATA_TOPIC, Recorder
+    from grid_tuning.ros.heartbeat import start_heartbeat
 
     stop = stop or threading.Event()
     previous = {}
@@ -132,6 +133,9 @@ def run_recorder(
                             metadata_topic=METADATA_TOPIC if metadata_topic else None,
                             metadata=metadata, writer_options=writer_options, regex=regex,
                             exclude_regex=exclude_regex)
+        # alive from its executor, as the experiment's other nodes are: a recorder that
+        # hangs falls silent, and the experiment replaces it (nodes/recording_keeper.py)
+        start_heartbeat(node)
         path = getattr(output, "path", output)
         node.get_logger().info(f"recording to {path}")
         try:

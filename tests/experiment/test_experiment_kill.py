@@ -88,7 +88,7 @@ def test_taken_worker_namespaces_are_refused_naming_the_nodes(tmp_path, ros_doma
     stranger's name would make a running experiment there stop, or take its runs)."""
     from std_msgs.msg import Header
 
-    from grid_tuning.nodes.common import HEARTBEAT_TOPIC, heartbeat_qos
+    from grid_tuning.ros.heartbeat import HEARTBEAT_TOPIC, heartbeat_qos
     from grid_tuning.ros.session import ros_session
 
     stray = ProcessGroup(worker_processes(1), env={"ROS_DOMAIN_ID": str(ros_domain_id)})

@@ -107,6 +107,27 @@ def test_a_plant_stopped_for_30_s_is_used_again(unfaulted, tmp_path, ros_domain_
     assert accepted
 
 
+def test_a_hung_recorder_is_replaced(unfaulted, tmp_path, ros_domain_id):
+    """SIGSTOP of the recorder, never continued: its heartbeat stops, and after HUNG_AFTER
+    the experiment kills it and records on into the next segment, as for a dead one
+    (before, nothing noticed until the end). Paced (1.5 s a run) so that the plan outlasts
+    the silence; the log still re-analyses to the unfaulted results."""
+    from grid_tuning.nodes.recording_keeper import HUNG_AFTER
+
+    drill = Drill("recorder SIGSTOP", "screening", 2, stop("/recorder", 600.0),
+                  overrides={"execution.step_period": "0.03"})
+    result = run_drill(drill, tmp_path / "out", ros_domain_id)
+    _check(result, unfaulted, tmp_path)
+    faults = result.execution["faults"]
+    hung = [f for f in faults if f.startswith("/recorder hung (no heartbeat for")]
+    assert hung, faults
+    assert float(hung[0].split("for ")[1].split(" s")[0]) >= HUNG_AFTER
+    assert any("killed by signal 9" in f and "restarted, writing experiment_1.mcap" in f
+               for f in faults), faults
+    assert [s["file"] for s in result.execution["recording"]["segments"]][:2] == [
+        "experiment.mcap", "experiment_1.mcap"]
+
+
 def test_under_a_cpu_hog(unfaulted, tmp_path, ros_domain_id):
     """Two busy processes beside the experiment (one per core of the CI machine): the
     recorder and the nodes are starved, receive order is shuffled by retransmissions, and
