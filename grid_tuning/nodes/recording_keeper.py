@@ -60,6 +60,7 @@ class RecordingKeeper:
         self.mismatches: list[str] = []
         self.summary: dict = {}
         self._last_beat: float | None = None  # monotonic time of the recorder's last beat
+        self._last_check = 0.0  # of hung(): the beats are only heard while the dispatch runs
         from std_msgs.msg import Header
 
         from grid_tuning.ros.heartbeat import HEARTBEAT_TOPIC, heartbeat_qos
@@ -74,12 +75,18 @@ class RecordingKeeper:
     def hung(self) -> str | None:
         """Why the recorder counts as hung (its process lives, its heartbeat was heard and
         has been silent for :data:`HUNG_AFTER`), or None."""
+        now, last_check = time.monotonic(), self._last_check
+        self._last_check = now
         if not self.alive or self._last_beat is None:
             return None
-        silent = time.monotonic() - self._last_beat
+        if now - last_check > 1.0:  # not listening meanwhile (the tuner between phases):
+            self._last_beat = max(self._last_beat, now)  # its silence counts from now
+            return None
+        silent = now - self._last_beat
         if silent < HUNG_AFTER:
             return None
-        return f"{self.process.name} hung (no heartbeat for {silent:.1f} s while its process lived)"
+        return (f"{self.process.name} hung (no heartbeat for {silent:.1f} s while its process "
+                "lived)")
 
     def kill_hung(self) -> None:
         """Kill the hung recorder (its death is then handled as any other: :meth:`replace`)."""
