@@ -58,7 +58,7 @@ def inspect_bag(path, *, recover: bool = False, verify: bool = True) -> BagInfo:
             if scan.problem:
                 if not recover:
                     raise scan.error()
-                return _info_fromscan_file(path, scan)
+                return _info_from_scan(path, scan)
         try:
             return _inspect_summary(path)
         except BagError:
@@ -72,10 +72,10 @@ def inspect_bag(path, *, recover: bool = False, verify: bool = True) -> BagInfo:
     scan = scan_file(path, keep_messages=False)
     if scan.problem and not recover:
         raise scan.error()
-    return _info_fromscan_file(path, scan)
+    return _info_from_scan(path, scan)
 
 
-def _info_fromscan_file(path: Path, scan: Scan) -> BagInfo:
+def _info_from_scan(path: Path, scan: Scan) -> BagInfo:
     if scan.header is None:
         raise scan.error()
     return BagInfo(

@@ -193,19 +193,21 @@ class Recorder:
 
     # -- the end -------------------------------------------------------------------------------
     def close(self) -> None:
-        """Stop recording; finish the file if the recorder opened it."""
+        """Stop recording; finish the file if the recorder opened it. The file first, the
+        ROS entities after: a process that crashes in the teardown still leaves a
+        complete file."""
         if self._closed:
             return
         self._closed = True
+        if self._owns_writer:
+            self.writer.close()
+        else:
+            self.writer.flush()
         self.node.destroy_timer(self._timer)
         for sub in self._subscriptions.values():
             self.node.destroy_subscription(sub)
         if self._metadata_sub is not None:
             self.node.destroy_subscription(self._metadata_sub)
-        if self._owns_writer:
-            self.writer.close()
-        else:
-            self.writer.flush()
 
     def __enter__(self) -> Recorder:
         return self

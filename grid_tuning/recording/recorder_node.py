@@ -104,7 +104,10 @@ def run_recorder(
     """Record until SIGINT/SIGTERM (or ``stop`` is set); return the exit status.
 
     ``output``: a path (the recorder makes and finishes the file, with ``writer_options``)
-    or an open :class:`BagWriter` (the caller closes it)."""
+    or an open :class:`BagWriter`, finished here too (closing it again is a no-op). Either
+    is finished before ROS is torn down: a recorder process that crashed in rclpy's
+    teardown (a SIGSEGV in libc, seen once after SIGTERM) had written every message but
+    not the summary and footer."""
     prepare_ros_environment()
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -144,6 +147,8 @@ def run_recorder(
             _drain(executor, recorder)
         finally:
             recorder.close()
+            if isinstance(output, BagWriter):
+                output.close()
             node.get_logger().info(f"wrote {recorder.message_count} messages on "
                                    f"{len(recorder.topics)} topics to {path}")
             executor.shutdown()
