@@ -49,6 +49,13 @@ def unavailable() -> str | None:
     return None
 
 
+def _netem(namespace: str, delay_ms: float, loss_percent: float) -> subprocess.CompletedProcess:
+    """``tc netem`` delay and loss on everything ``namespace``'s eth0 sends."""
+    return subprocess.run(["ip", "netns", "exec", namespace, "tc", "qdisc", "replace", "dev",
+                           "eth0", "root", "netem", "delay", f"{delay_ms:g}ms", "loss",
+                           f"{loss_percent:g}%"], capture_output=True, text=True)
+
+
 def netem_unavailable() -> str | None:
     """Why ``tc netem`` cannot be used here (None: it can), e.g. a kernel without
     sch_netem."""
@@ -59,9 +66,7 @@ def netem_unavailable() -> str | None:
     _ip("netns", "add", probe)
     try:
         _ip("-n", probe, "link", "add", "eth0", "type", "veth", "peer", "name", "p0")
-        done = subprocess.run(["ip", "netns", "exec", probe, "tc", "qdisc", "add", "dev",
-                               "eth0", "root", "netem", "delay", "1ms"],
-                              capture_output=True, text=True)
+        done = _netem(probe, 1, 0)
         if done.returncode != 0:
             return f"tc netem is not available here: {done.stderr.strip()}"
         return None
@@ -138,10 +143,9 @@ class NetnsLab:
             _ip("-n", self.hub, "link", "set", f"p{i}", "up")
             self._address(host)
             if self.delay_ms or self.loss_percent:
-                subprocess.run([*self.prefix(host), "tc", "qdisc", "replace", "dev", "eth0",
-                                "root", "netem", "delay", f"{self.delay_ms:g}ms", "loss",
-                                f"{self.loss_percent:g}%"],
-                               check=True, capture_output=True, text=True)
+                done = _netem(ns, self.delay_ms, self.loss_percent)
+                if done.returncode != 0:
+                    raise RuntimeError(f"tc netem on {host}: {done.stderr.strip()}")
 
     def _create_emulated(self) -> None:
         from grid_tuning.nodes.link_emulator import open_tap
